@@ -1,0 +1,108 @@
+import math
+
+import numpy as np
+import pytest
+
+from wbc.sim.robot import EE_LINK, Robot, RobotParams
+from wbc.sim.world import World
+
+
+@pytest.fixture
+def robot():
+    world = World()
+    yield Robot(world, RobotParams())
+    world.close()
+
+
+def make_robot(**kw):
+    world = World()
+    return world, Robot(world, RobotParams(**kw))
+
+
+def test_planar_fk_matches_pybullet(robot, rng):
+    c = robot.world.client
+    for _ in range(20):
+        x, y, yaw = rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-math.pi, math.pi)
+        q1, q4 = rng.uniform(-2.8, 2.8), rng.uniform(-2.7, -0.07)
+        robot.reset(x, y, yaw, q1, q4)
+        state = c.getLinkState(robot.arm_body, EE_LINK, computeForwardKinematics=True)
+        approach = np.array(c.getMatrixFromQuaternion(state[5])).reshape(3, 3)[:, 2]
+        ee = robot.ee_pose()
+        np.testing.assert_allclose(ee[:2], state[4][:2], atol=1e-6)
+        assert abs((ee[2] - math.atan2(approach[1], approach[0]) + math.pi) % (2 * math.pi) - math.pi) < 1e-6
+        assert state[4][2] == pytest.approx(1.224, abs=1e-3)  # SPEC §1: EE plane 0.421 m above the mount
+
+
+def test_reach_matches_spec(robot):
+    # SPEC §1: horizontal EE distance from the joint-1 axis 0.917 m (q4 = -0.0698), 0.674 (-2.0), 0.453 (-2.7)
+    for q4, reach in ((-0.0698, 0.917), (-2.0, 0.674), (-2.7, 0.453)):
+        robot.reset(0.0, 0.0, 0.0, 0.0, q4)
+        assert np.linalg.norm(robot.ee_pose()[:2] - robot.link0_xy()) == pytest.approx(reach, abs=2e-3)
+
+
+def test_bins_are_velocity_increments_without_noise(robot):
+    robot.reset(0.0, 0.0, 0.0, 0.0, -1.0)
+    robot.apply_action([4, 0, 3, 4, 1], None)
+    # SPEC §3: +0.006, -0.006 m/s; +0.006 rad/s; +0.032, -0.016 rad/s
+    np.testing.assert_allclose(robot.base_vel, [0.006, -0.006, 0.006], atol=1e-12)
+    np.testing.assert_allclose(robot.q_vel_cmd, [0.032, -0.016], atol=1e-12)
+    np.testing.assert_allclose(robot.pose, [0.006 * 0.04, -0.006 * 0.04, 0.006 * 0.04], atol=1e-12)
+    np.testing.assert_allclose(robot.q, [0.032 * 0.04, -1.0 - 0.016 * 0.04], atol=1e-12)
+
+
+def test_velocity_limits(robot):
+    robot.reset(0.0, 0.0, 0.0, 0.0, -1.5)
+    for _ in range(200):
+        robot.apply_action([4, 4, 4, 2, 2], None)
+    assert math.hypot(*robot.base_vel[:2]) == pytest.approx(0.1)  # norm limit, not per axis
+    assert robot.base_vel[2] == pytest.approx(0.2)
+    for _ in range(40):
+        robot.apply_action([2, 2, 2, 4, 0], None)
+    assert np.all(np.abs(robot.q_vel_cmd) <= 0.5 + 1e-12)
+
+
+def test_clip_cmd_clamp_stops_inside_the_limits():
+    world, robot = make_robot(joint_limit_mode="clamp", clamp_mode="clip_cmd")
+    robot.reset(0.0, 0.0, 0.0, 2.5, -0.5)
+    for _ in range(500):
+        hit = robot.apply_action([2, 2, 2, 4, 4], None)
+        assert not hit
+        assert robot.lower[0] + 0.01 - 1e-9 <= robot.q[0] <= robot.upper[0] - 0.01 + 1e-9
+        assert robot.lower[1] + 0.01 - 1e-9 <= robot.q[1] <= robot.upper[1] - 0.01 + 1e-9
+    np.testing.assert_allclose(robot.q, [2.8973 - 0.01, -0.0698 - 0.01], atol=1e-9)
+    assert np.all(np.abs(robot.q_vel) < 1e-9)  # held at the limit
+    world.close()
+
+
+def test_pybullet_only_clamp_keeps_wind_up():
+    world, robot = make_robot(joint_limit_mode="clamp", clamp_mode="pybullet_only")
+    robot.reset(0.0, 0.0, 0.0, 0.0, -0.2)
+    for _ in range(100):
+        robot.apply_action([2, 2, 2, 2, 4], None)
+    assert robot.q[1] == pytest.approx(-0.0698)
+    assert robot.q_vel_cmd[1] == pytest.approx(0.5)  # the command winds up against the stop
+    world.close()
+
+
+def test_terminate_mode_reports_the_limit():
+    world, robot = make_robot(joint_limit_mode="terminate")
+    robot.reset(0.0, 0.0, 0.0, 0.0, -0.0698 - 0.0015)
+    assert not robot.apply_action([2, 2, 2, 2, 2], None)  # 1.5 mrad away, not moving
+    assert robot.apply_action([2, 2, 2, 2, 4], None)  # +0.032 rad/s * 0.04 s = 1.28 mrad: now within 1e-3
+    world.close()
+
+
+def test_self_collision_only_with_the_camera_rack(robot):
+    robot.reset(0.0, 0.0, 0.0, 0.0, -0.0698)
+    assert robot.collisions() == []
+    robot.reset(0.0, 0.0, 0.0, 1.84, -2.7)  # forearm folded back onto the rack
+    pairs = robot.collisions()
+    assert pairs and all({a, b} == {robot.base_body, robot.arm_body} for a, _, b, _ in pairs)
+    assert any(1 in (la, lb) for _, la, _, lb in pairs)  # link 1 of the base body is the rack
+
+
+@pytest.mark.parametrize("kw", [{"joint_limit_mode": "nope"}, {"clamp_mode": "x"}, {"dt_s": -1.0},
+                                {"joint_lower_rad": (1.0, -2.7), "joint_upper_rad": (0.5, -0.07)}])
+def test_bad_params(kw):
+    with pytest.raises(ValueError, match=next(iter(kw)).split("_rad")[0]):
+        RobotParams(**kw)

@@ -1,0 +1,285 @@
+"""The gymnasium env: world + robot + LIDAR + scene + HPF path + reward, composed; `step()` stays short.
+
+Observation (412 float32, SPEC §2): goal (x, y, yaw) in the EE frame | panda_link0 velocity (vx, vy, w) in the base
+frame | q1, q4 | dq1, dq4 | 201 front ranges | 201 rear ranges. Action: MultiDiscrete([5] * 5) accelerations of base
+x, y, yaw (base frame) and q1, q4 (SPEC §3).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any, Mapping
+
+import gymnasium as gym
+import numpy as np
+
+from wbc.planning.hpf import HPFPlanner, Path
+from wbc.rewards.reward_fn import RewardFn, load_preset
+from wbc.rewards.terms import StepContext
+from wbc.sim import scenes
+from wbc.sim.lidar import Lidar, LidarParams
+from wbc.sim.robot import BASE_Z_M, LASER_OFFSETS_M, Robot, RobotParams
+from wbc.sim.world import World
+
+TERMINATIONS = ("success", "collision", "joint_limit", "timeout")
+GOAL_RANGE_M = 20.0  # world.size of the reference: Box bound of the goal position (SPEC §2)
+MAX_SPAWN_TRIES = 150  # per layout, then a new layout (SPEC §5.1)
+MAX_LAYOUTS = 50
+
+
+def _dataclass_from(cls, kwargs: Mapping[str, Any] | None, what: str):
+    kwargs = dict(kwargs or {})
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(kwargs) - names
+    if unknown:
+        raise ValueError(f"{what}: unknown parameter(s) {sorted(unknown)}")
+    for k, v in kwargs.items():
+        if isinstance(v, list):
+            kwargs[k] = tuple(v)
+    return cls(**kwargs)
+
+
+class WBCEnv(gym.Env):
+    """Reach-and-hold with a mobile manipulator in Corridor-env or Gap-env (train / test)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        scene: str = "gap",
+        reward: str | Mapping[str, Any] = "clamp",
+        reward_weights: Mapping[str, float | None] | None = None,
+        tolerance_m: float = 0.5,
+        timeout_s: float = 120.0,
+        hold_time_s: float | None = None,
+        hold_distance_shape: str | None = None,
+        safety_threshold_m: float | None = None,
+        scene_params: Mapping[str, Any] | None = None,
+        robot_params: Mapping[str, Any] | None = None,
+        lidar_params: Mapping[str, Any] | None = None,
+        obs_noise: bool = True,
+        action_noise: bool = True,
+        goal_obs_noise: float = 2.5e-4,
+        vel_obs_noise: float = 1e-3,
+        prob_new_layout: float = 0.25,
+        prob_proceed: float = 0.0,
+        hpf_cells_per_m: float = 8.0,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (480, 360),
+    ) -> None:
+        super().__init__()
+        if scene not in ("corridor", "gap", "gap_test"):
+            raise ValueError(f"scene: {scene!r} not in ('corridor', 'gap', 'gap_test')")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: {render_mode!r} not in (None, 'rgb_array')")
+        preset = load_preset(reward)
+        weights = dict(preset.get("weights", {}))
+        weights.update(reward_weights or {})
+        self.reward_fn = RewardFn(weights)
+        self.reward_name = preset.get("name", "custom")
+        self.hold_time_s = float(hold_time_s if hold_time_s is not None else preset.get("hold_time_s", 1.0))
+        self.hold_shape = hold_distance_shape or preset.get("hold_distance_shape", "linear")
+        self.safety_threshold_m = float(safety_threshold_m if safety_threshold_m is not None
+                                        else preset.get("safety_threshold_m", 0.3))
+        if self.hold_shape not in ("linear", "quadratic"):
+            raise ValueError(f"hold_distance_shape: {self.hold_shape!r} not in ('linear', 'quadratic')")
+        robot_kw = {k: preset[k] for k in ("joint_limit_mode", "clamp_mode", "clamp_eps_rad") if k in preset}
+        robot_kw.update(robot_params or {})
+        self.robot_p = _dataclass_from(RobotParams, robot_kw, "robot_params")
+        self.lidar_p = _dataclass_from(LidarParams, lidar_params, "lidar_params")
+        self.scene_kind = scene
+        if scene == "corridor":
+            self.scene_p = _dataclass_from(scenes.CorridorParams, scene_params, "scene_params")
+        else:
+            base = dict(scenes.GAP_TEST) if scene == "gap_test" else {}
+            base.update(scene_params or {})
+            self.scene_p = _dataclass_from(scenes.GapParams, base, "scene_params")
+        for name, v in (("timeout_s", timeout_s), ("hold_time_s", self.hold_time_s),
+                        ("safety_threshold_m", self.safety_threshold_m), ("hpf_cells_per_m", hpf_cells_per_m)):
+            if not v > 0:
+                raise ValueError(f"{name}: {v} must be positive")
+        for name, v in (("prob_new_layout", prob_new_layout), ("prob_proceed", prob_proceed)):
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"{name}: {v} not in [0, 1]")
+        for name, v in (("goal_obs_noise", goal_obs_noise), ("vel_obs_noise", vel_obs_noise)):
+            if v < 0:
+                raise ValueError(f"{name}: {v} must be >= 0")
+        self.set_tolerance(tolerance_m)
+        self.timeout_s = float(timeout_s)
+        self.dt = self.robot_p.dt_s
+        self.max_steps = int(round(self.timeout_s / self.dt))
+        self.hold_steps_needed = int(round(self.hold_time_s / self.dt))
+        self.obs_noise, self.action_noise = bool(obs_noise), bool(action_noise)
+        self.goal_obs_noise, self.vel_obs_noise = float(goal_obs_noise), float(vel_obs_noise)
+        self.prob_new_layout, self.prob_proceed = float(prob_new_layout), float(prob_proceed)
+        self.render_mode, self.render_size = render_mode, tuple(render_size)
+
+        self.world = World()
+        self.robot = Robot(self.world, self.robot_p)
+        self.lidar = Lidar(self.world, self.lidar_p)
+        self.lidar.calibrate(LASER_OFFSETS_M)
+        self.scan_z = BASE_Z_M + LASER_OFFSETS_M[0][2]
+        self.planner = HPFPlanner(cells_per_m=hpf_cells_per_m)
+        self._goal_marker = self.world.add_marker(0.04, (0.1, 0.8, 0.2, 1.0))
+
+        self.action_space = gym.spaces.MultiDiscrete([self.robot_p.n_bins] * 5)
+        self.obs_norm_low, self.obs_norm_high = self._norm_bounds()
+        low, high = self.obs_norm_low.copy(), self.obs_norm_high.copy()
+        lin = self.robot_p.base_speed_max_mps + self.robot_p.base_yaw_rate_max_radps * 0.317
+        low[3:5], high[3:5] = -2 * lin, 2 * lin  # link0 velocity includes w x r (SPEC §9 item 16)
+        low[5], high[5] = -2 * self.robot_p.base_yaw_rate_max_radps, 2 * self.robot_p.base_yaw_rate_max_radps
+        low[10:], high[10:] = 0.0, self.lidar_p.range_max_m  # ranges can be below the 0.5 m normalisation bound
+        self.observation_space = gym.spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+        self._box_low, self._box_high = self.observation_space.low, self.observation_space.high
+
+        self.scene: scenes.Scene | None = None
+        self._boxes_in_world: tuple | None = None
+        self._last_termination: str | None = None
+        self.path: Path | None = None
+
+    # ------------------------------------------------------------------ public knobs
+    def set_tolerance(self, tolerance_m: float) -> None:
+        """Goal tolerance d_h in metres, used from the next step on (ADR drives it)."""
+        if not (isinstance(tolerance_m, (int, float)) and math.isfinite(tolerance_m) and tolerance_m > 0):
+            raise ValueError(f"tolerance_m: {tolerance_m!r} must be a positive number")
+        self.tolerance_m = float(tolerance_m)
+
+    def _norm_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Box bounds the policy normalises with (SPEC §2): o_n = (o - (high + low) / 2) / (high - low)."""
+        rp, n = self.robot_p, self.lidar_p.n_beams
+        low = np.concatenate([[-GOAL_RANGE_M, -GOAL_RANGE_M, -math.pi],
+                              [-rp.base_speed_max_mps, -rp.base_speed_max_mps, -rp.base_yaw_rate_max_radps],
+                              rp.joint_lower_rad, [-rp.joint_speed_max_radps] * 2, [0.5] * (2 * n)])
+        high = np.concatenate([[GOAL_RANGE_M, GOAL_RANGE_M, math.pi],
+                               [rp.base_speed_max_mps, rp.base_speed_max_mps, rp.base_yaw_rate_max_radps],
+                               rp.joint_upper_rad, [rp.joint_speed_max_radps] * 2,
+                               [self.lidar_p.range_max_m] * (2 * n)])
+        return low, high
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        t_start = time.perf_counter()
+        super().reset(seed=seed)
+        rng = self.np_random
+        proceed = (self._last_termination == "success" and seed is None and self.scene is not None
+                   and self.scene_kind == "corridor" and rng.uniform() < self.prob_proceed)
+        if proceed:
+            # Continuous mode (SPEC §5.1): keep world and robot state, draw a new goal.
+            self._set_scene(scenes.corridor_new_goal(rng, self.scene_p, self.scene))
+        else:
+            self._spawn(rng, new_layout=seed is not None or self.scene is None
+                        or rng.uniform() < self.prob_new_layout)
+        ee = self.robot.ee_pose()
+        t_hpf = time.perf_counter()
+        self.path = self.planner.plan(self.scene.grid_bounds, [(b.lo[0], b.lo[1], b.hi[0], b.hi[1])
+                                                               for b in self.scene.planner_boxes()],
+                                      (ee[0], ee[1]), self.scene.goal[:2])
+        t_hpf = time.perf_counter() - t_hpf
+        self.path_dev, self.path_left = self.path.distances(ee)
+        self.path_left_init = self.path_left
+        self.reward_fn.reset()
+        self.hold_count = 0
+        self.steps = 0
+        self._last_termination = None
+        obs, _ = self._observe(rng, ee)
+        timing = {"hpf": t_hpf, "total": time.perf_counter() - t_start}
+        return obs, {"tolerance_m": self.tolerance_m, "path_length_m": self.path.length, "proceed": proceed,
+                     "timing_s": timing}
+
+    def _new_layout(self, rng: np.random.Generator) -> scenes.Scene:
+        if self.scene_kind == "corridor":
+            return scenes.corridor(rng, self.scene_p)
+        return scenes.gap(rng, self.scene_p)
+
+    def _set_scene(self, scene: scenes.Scene) -> None:
+        self.scene = scene
+        if scene.boxes != self._boxes_in_world:
+            self.world.set_boxes(scene.boxes)
+            self.lidar.set_scene(scene.boxes, self.scan_z)
+            self._boxes_in_world = scene.boxes
+        g = scene.goal
+        self.world.move(self._goal_marker, g[:3])
+
+    def _spawn(self, rng: np.random.Generator, new_layout: bool) -> None:
+        for attempt in range(MAX_LAYOUTS):
+            if new_layout or attempt > 0:
+                scene = self._new_layout(rng)
+            elif self.scene_kind == "corridor":
+                scene = scenes.corridor_new_goal(rng, self.scene_p, self.scene)
+            else:
+                scene = scenes.gap(rng, self.scene_p)
+            self._set_scene(scene)
+            for _ in range(MAX_SPAWN_TRIES):
+                self.robot.reset(*scene.spawn.sample(rng))
+                if not self.robot.collisions():
+                    return
+        raise RuntimeError(f"no collision-free spawn in {MAX_LAYOUTS} layouts x {MAX_SPAWN_TRIES} tries: "
+                           f"check scene_params")
+
+    def step(self, action):
+        rng = self.np_random
+        joint_limit = self.robot.apply_action(action, rng if self.action_noise else None)
+        collision = bool(self.robot.collisions())
+        ee = self.robot.ee_pose()
+        obs, clean_scan = self._observe(rng, ee)
+        d_goal = math.hypot(self.scene.goal[0] - ee[0], self.scene.goal[1] - ee[1])
+        path_dev, path_left = self.path.distances(ee)
+        self.steps += 1
+
+        in_tol = d_goal <= self.tolerance_m
+        success = in_tol and self.hold_count >= self.hold_steps_needed and not (collision or joint_limit)
+        left = (not in_tol) and self.hold_count > 0
+        self.hold_count = self.hold_count + 1 if in_tol else 0
+        needs_sm = "safety_margin" in self.reward_fn.weights
+        ctx = StepContext(
+            dt_s=self.dt, timeout_s=self.timeout_s, hold_time_s=self.hold_time_s, tolerance_m=self.tolerance_m,
+            goal_dist_m=d_goal, in_tolerance=in_tol, left_tolerance=left,
+            accumulated_hold=self.reward_fn.accumulated_hold, path_dev_prev_m=self.path_dev, path_dev_m=path_dev,
+            path_left_prev_m=self.path_left, path_left_m=path_left, path_left_init_m=self.path_left_init,
+            collision=collision, joint_limit=joint_limit, success=success,
+            safety_dist_m=self.lidar.safety_distance(clean_scan) if needs_sm else math.inf,
+            safety_threshold_m=self.safety_threshold_m,
+            base_speed_mps=math.hypot(self.robot.base_vel[0], self.robot.base_vel[1]),
+            hold_distance_shape=self.hold_shape)
+        reward, terms = self.reward_fn(ctx)
+        self.path_dev, self.path_left = path_dev, path_left
+
+        termination = ("collision" if collision else "joint_limit" if joint_limit else "success" if success
+                       else "timeout" if self.steps >= self.max_steps else "")
+        self._last_termination = termination or None
+        info = {"reward_terms": terms, "termination": termination, "is_success": success, "goal_dist_m": d_goal,
+                "tolerance_m": self.tolerance_m}
+        return obs, reward, termination in ("collision", "joint_limit", "success"), termination == "timeout", info
+
+    # ------------------------------------------------------------------ observation
+    def _observe(self, rng: np.random.Generator, ee: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Observation and the noise-free scan, for the EE pose `ee` (x, y, heading)."""
+        clean = self.lidar.ranges(self.robot.laser_poses())
+        scan = self.lidar.add_noise(clean, rng)
+        gx, gy, _, gyaw = self.scene.goal
+        dx, dy = gx - ee[0], gy - ee[1]
+        c, s = math.cos(ee[2]), math.sin(ee[2])
+        goal = np.array([c * dx + s * dy, -s * dx + c * dy, (gyaw - ee[2] + math.pi) % (2 * math.pi) - math.pi])
+        vel = self.robot.link0_velocity()
+        if self.obs_noise:
+            goal *= rng.normal(1.0, self.goal_obs_noise, 3)
+            vel *= rng.normal(1.0, self.vel_obs_noise, 3)
+        obs = np.concatenate([goal, vel, self.robot.q, self.robot.q_vel, scan]).astype(np.float32)
+        return np.clip(obs, self._box_low, self._box_high), clean
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        x, y, yaw = self.robot.pose
+        w, h = self.render_size
+        return self.world.render((x, y, 0.8), w, h, distance_m=4.0, yaw_deg=math.degrees(yaw) - 90.0 + 30.0,
+                                 pitch_deg=-45.0)
+
+    def close(self) -> None:
+        if getattr(self, "world", None) is not None:
+            self.world.close()
+            self.world = None
+        super().close()

@@ -1,0 +1,253 @@
+"""Harmonic potential field path for the end effector (SPEC §5.2).
+
+The potential solves the discrete Laplace equation of the reference's Jacobi iteration (each free cell equals the
+mean of its 8 neighbours; obstacle cells fixed at -3, the goal cell at +1) on an occupancy grid of 8 cells/m. Here it
+is solved exactly with one sparse LU factorisation instead of up to 25,000 sweeps. The path is greedy steepest ascent
+over the 8 neighbours from the start cell to the goal cell, its last vertex replaced by the exact goal. Should ascent
+stall (a plateau that floating point cannot resolve, far from the goal), the rest of the path is taken from a
+shortest 8-connected path over free cells, so a path exists whenever the start is connected to the goal.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
+
+OBSTACLE_VALUE = -3.0
+GOAL_VALUE = 1.0
+_NEIGHBOURS = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1) if (di, dj) != (0, 0)]
+
+
+@dataclass
+class Grid:
+    """Occupancy grid: cell (i, j) covers x in [x0 + i h, x0 + (i + 1) h), y likewise. Border cells are obstacles."""
+
+    x0: float
+    y0: float
+    h: float
+    occupied: np.ndarray  # bool [nx, ny]
+
+    @classmethod
+    def from_boxes(cls, bounds: tuple[float, float, float, float], boxes_xy: list[tuple[float, float, float, float]],
+                   cells_per_m: float = 8.0) -> "Grid":
+        """Rasterise boxes (xmin, ymin, xmax, ymax): a cell is occupied if its centre lies in a box. A one-cell
+        obstacle border surrounds `bounds`."""
+        x0, x1, y0, y1 = bounds
+        if not (x1 > x0 and y1 > y0):
+            raise ValueError(f"hpf grid bounds {bounds} are empty")
+        if cells_per_m <= 0:
+            raise ValueError(f"hpf cells_per_m {cells_per_m} must be positive")
+        h = 1.0 / cells_per_m
+        nx = int(math.ceil((x1 - x0) / h)) + 2
+        ny = int(math.ceil((y1 - y0) / h)) + 2
+        gx0, gy0 = x0 - h, y0 - h
+        cx = gx0 + (np.arange(nx) + 0.5) * h
+        cy = gy0 + (np.arange(ny) + 0.5) * h
+        occ = np.zeros((nx, ny), dtype=bool)
+        for bx0, by0, bx1, by1 in boxes_xy:
+            ix = (cx >= bx0) & (cx <= bx1)
+            iy = (cy >= by0) & (cy <= by1)
+            occ[np.ix_(ix, iy)] = True
+        occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+        return cls(gx0, gy0, h, occ)
+
+    def cell(self, x: float, y: float) -> tuple[int, int]:
+        nx, ny = self.occupied.shape
+        i = min(max(int((x - self.x0) / self.h), 0), nx - 1)
+        j = min(max(int((y - self.y0) / self.h), 0), ny - 1)
+        return i, j
+
+    def center(self, i: int, j: int) -> tuple[float, float]:
+        return self.x0 + (i + 0.5) * self.h, self.y0 + (j + 0.5) * self.h
+
+
+def _free_square(grid: Grid, x: float, y: float, half_m: float) -> np.ndarray:
+    """Mask of the inner cells whose centres lie within +-half_m of (x, y)."""
+    nx, ny = grid.occupied.shape
+    cx = grid.x0 + (np.arange(nx) + 0.5) * grid.h
+    cy = grid.y0 + (np.arange(ny) + 0.5) * grid.h
+    m = np.zeros_like(grid.occupied)
+    m[np.ix_(np.abs(cx - x) <= half_m, np.abs(cy - y) <= half_m)] = True
+    m[0, :] = m[-1, :] = m[:, 0] = m[:, -1] = False
+    return m
+
+
+def prepare(grid: Grid, goal_xy: tuple[float, float], goal_clear_m: float = 0.2) -> tuple[np.ndarray, tuple[int, int]]:
+    """Obstacle mask with a +-goal_clear_m square around the goal set free (SPEC §5.2 step 2), and the goal cell."""
+    occ = grid.occupied & ~_free_square(grid, goal_xy[0], goal_xy[1], goal_clear_m)
+    gi, gj = grid.cell(*goal_xy)
+    nx, ny = occ.shape
+    gi, gj = min(max(gi, 1), nx - 2), min(max(gj, 1), ny - 2)
+    occ[gi, gj] = False
+    return occ, (gi, gj)
+
+
+def solve_potential(occ: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
+    """Exact solution of phi = 8-neighbour mean on free cells, phi = -3 on obstacles, +1 at the goal."""
+    nx, ny = occ.shape
+    phi = np.full((nx, ny), OBSTACLE_VALUE)
+    phi[goal] = GOAL_VALUE
+    unknown = ~occ
+    unknown[goal] = False
+    idx = -np.ones((nx, ny), dtype=np.int64)
+    n = int(unknown.sum())
+    if n == 0:
+        return phi
+    idx[unknown] = np.arange(n)
+    ii, jj = np.nonzero(unknown)
+    rows, cols, vals = [np.arange(n)], [np.arange(n)], [np.full(n, 8.0)]
+    rhs = np.zeros(n)
+    for di, dj in _NEIGHBOURS:
+        ni, nj = ii + di, jj + dj  # unknown cells are never on the border, so neighbours are in range
+        k = idx[ni, nj]
+        inner = k >= 0
+        rows.append(np.arange(n)[inner])
+        cols.append(k[inner])
+        vals.append(np.full(int(inner.sum()), -1.0))
+        rhs[~inner] += phi[ni[~inner], nj[~inner]]
+    a = scipy.sparse.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    phi[unknown] = scipy.sparse.linalg.spsolve(a, rhs)
+    return phi
+
+
+def jacobi_potential(occ: np.ndarray, goal: tuple[int, int], tol: float = 1e-12, max_sweeps: int = 200_000
+                     ) -> np.ndarray:
+    """The reference's Jacobi iteration (for tests and the benchmark; slow)."""
+    phi = np.full(occ.shape, OBSTACLE_VALUE)
+    phi[~occ] = 0.0
+    phi[goal] = GOAL_VALUE
+    fixed = occ.copy()
+    fixed[goal] = True
+    for _ in range(max_sweeps):
+        p = np.pad(phi, 1, constant_values=OBSTACLE_VALUE)
+        s = sum(p[1 + di:p.shape[0] - 1 + di, 1 + dj:p.shape[1] - 1 + dj] for di, dj in _NEIGHBOURS) / 8.0
+        new = np.where(fixed, phi, s)
+        if np.max(np.abs(new - phi)) < tol:
+            return new
+        phi = new
+    return phi
+
+
+def _shortest_path(occ: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> list[tuple[int, int]] | None:
+    """8-connected Dijkstra over free cells."""
+    dist = {start: 0.0}
+    prev: dict[tuple[int, int], tuple[int, int]] = {}
+    heap = [(0.0, start)]
+    while heap:
+        d, c = heapq.heappop(heap)
+        if c == goal:
+            out = [c]
+            while c in prev:
+                c = prev[c]
+                out.append(c)
+            return out[::-1]
+        if d > dist[c]:
+            continue
+        for di, dj in _NEIGHBOURS:
+            n = (c[0] + di, c[1] + dj)
+            if occ[n] and n != goal:
+                continue
+            nd = d + math.hypot(di, dj)
+            if nd < dist.get(n, math.inf):
+                dist[n] = nd
+                prev[n] = c
+                heapq.heappush(heap, (nd, n))
+    return None
+
+
+def _nearest_free(occ: np.ndarray, cell: tuple[int, int]) -> tuple[int, int]:
+    if not occ[cell]:
+        return cell
+    free = np.argwhere(~occ)
+    k = int(np.argmin(np.sum((free - np.array(cell)) ** 2, axis=1)))
+    return int(free[k, 0]), int(free[k, 1])
+
+
+def ascend(phi: np.ndarray, occ: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
+           ) -> tuple[list[tuple[int, int]], bool]:
+    """Steepest ascent from `start` to `goal`; returns the cells and whether the shortest-path fallback was used.
+    An occupied start cell (the EE above a low obstacle) starts from the nearest free cell."""
+    cell = _nearest_free(occ, start)
+    cells = [start] if cell != start else []
+    cells.append(cell)
+    seen = {cell}
+    while cell != goal:
+        i, j = cell
+        best, best_v = None, phi[cell]
+        for di, dj in _NEIGHBOURS:
+            n = (i + di, j + dj)
+            if phi[n] > best_v and (not occ[n] or n == goal):
+                best, best_v = n, phi[n]
+        if best is None or best in seen:
+            rest = _shortest_path(occ, cell, goal)
+            if rest is None:
+                raise ValueError(f"hpf: start cell {start} is not connected to the goal cell {goal}")
+            return cells + rest[1:], True
+        cells.append(best)
+        seen.add(best)
+        cell = best
+    return cells, False
+
+
+class Path:
+    """A polyline with point-to-path distance d_pd and remaining length d_pt (SPEC §5.2 step 6)."""
+
+    def __init__(self, vertices: np.ndarray) -> None:
+        if len(vertices) == 1:
+            vertices = np.vstack([vertices, vertices])
+        self.vertices = np.asarray(vertices, dtype=np.float64)
+        a, seg = self.vertices[:-1], np.diff(self.vertices, axis=0)
+        self._ax, self._ay, self._sx, self._sy = a[:, 0].copy(), a[:, 1].copy(), seg[:, 0].copy(), seg[:, 1].copy()
+        self.seg_len = np.hypot(self._sx, self._sy)
+        self._inv_len2 = 1.0 / np.maximum(self.seg_len ** 2, 1e-12)
+        self.remaining_after = np.concatenate([np.cumsum(self.seg_len[::-1])[::-1][1:], [0.0]])
+        self.length = float(self.seg_len.sum())
+
+    def distances(self, xy: np.ndarray) -> tuple[float, float]:
+        """(d_pd, d_pt) for a point (x, y): distance to the nearest segment, and the path length left from the
+        projection on it."""
+        x, y = float(xy[0]), float(xy[1])
+        dx, dy = x - self._ax, y - self._ay
+        t = np.clip((dx * self._sx + dy * self._sy) * self._inv_len2, 0.0, 1.0)
+        ex, ey = dx - t * self._sx, dy - t * self._sy
+        d2 = ex * ex + ey * ey
+        k = int(np.argmin(d2))
+        return math.sqrt(float(d2[k])), float((1.0 - t[k]) * self.seg_len[k] + self.remaining_after[k])
+
+
+@dataclass
+class HPFPlanner:
+    """Computes the EE path for one episode: grid from the planner boxes, potential, ascent path."""
+
+    cells_per_m: float = 8.0
+    goal_clear_m: float = 0.2
+    crop_margin_m: float = 1.0
+    crop: bool = True
+    fallbacks: int = 0  # paths finished by the shortest-path fallback
+    disconnected: int = 0  # starts not connected to the goal: a straight segment is used
+
+    def plan(self, bounds: tuple[float, float, float, float], boxes_xy: list[tuple[float, float, float, float]],
+             start_xy: tuple[float, float], goal_xy: tuple[float, float]) -> Path:
+        x0, x1, y0, y1 = bounds
+        if self.crop:
+            # Crop the x-range to the start and goal +- margin (SPEC §5.2 step 3).
+            x0 = max(x0, min(start_xy[0], goal_xy[0]) - self.crop_margin_m)
+            x1 = min(x1, max(start_xy[0], goal_xy[0]) + self.crop_margin_m)
+        grid = Grid.from_boxes((x0, x1, y0, y1), boxes_xy, self.cells_per_m)
+        occ, goal = prepare(grid, goal_xy, self.goal_clear_m)
+        phi = solve_potential(occ, goal)
+        try:
+            cells, used_fallback = ascend(phi, occ, grid.cell(*start_xy), goal)
+        except ValueError:
+            self.disconnected += 1
+            return Path(np.array([start_xy, goal_xy], dtype=np.float64))
+        self.fallbacks += int(used_fallback)
+        verts = np.array([grid.center(*c) for c in cells])
+        verts[0] = start_xy
+        verts[-1] = goal_xy
+        return Path(verts)

@@ -1,0 +1,94 @@
+"""Reward terms (SPEC §4): each a pure function of one step's context returning a non-negative magnitude; the
+weight in `conf/reward/*.yaml` carries the sign (Isaac Lab convention), and a null weight switches a term off."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class StepContext:
+    """What the reward needs from one step; distances in metres, times in seconds."""
+
+    dt_s: float
+    timeout_s: float
+    hold_time_s: float
+    tolerance_m: float  # d_h
+    goal_dist_m: float  # d_g
+    in_tolerance: bool
+    left_tolerance: bool  # first step outside the tolerance after holding
+    accumulated_hold: float  # I_h before this step
+    path_dev_prev_m: float
+    path_dev_m: float
+    path_left_prev_m: float
+    path_left_m: float
+    path_left_init_m: float
+    collision: bool
+    joint_limit: bool
+    success: bool
+    safety_dist_m: float
+    safety_threshold_m: float
+    base_speed_mps: float
+    hold_distance_shape: str = "linear"
+
+
+def time(c: StepContext) -> float:
+    """tau / T_t every step (w_t < 0 makes it a time penalty totalling w_t over a full timeout)."""
+    return c.dt_s / c.timeout_s
+
+
+def path_deviation(c: StepContext) -> float:
+    """Increase of the EE's distance to the HPF path this step (signed; w_pd < 0)."""
+    return c.path_dev_m - c.path_dev_prev_m
+
+
+def path_progress(c: StepContext) -> float:
+    """Decrease of the remaining HPF path length this step, over its length at reset (signed; w_pt > 0)."""
+    return (c.path_left_prev_m - c.path_left_m) / max(c.path_left_init_m, 1e-6)
+
+
+def _holding(c: StepContext) -> bool:
+    return c.in_tolerance and not c.success
+
+
+def hold_time(c: StepContext) -> float:
+    """tau / T_h for each step the EE holds within d_h of the goal (the success step itself pays D_h instead)."""
+    return c.dt_s / c.hold_time_s if _holding(c) else 0.0
+
+
+def hold_distance(c: StepContext) -> float:
+    """shape(d_g / d_h) * tau / T_h while holding: 1 - min(1, x) (paper) or (1 - x)^2 (reference code)."""
+    if not _holding(c):
+        return 0.0
+    x = min(1.0, c.goal_dist_m / c.tolerance_m)
+    shape = (1.0 - x) if c.hold_distance_shape == "linear" else (1.0 - x) ** 2
+    return shape * c.dt_s / c.hold_time_s
+
+
+def hold_refund(c: StepContext) -> float:
+    """I_h, the hold reward accumulated so far, on the first step that leaves the tolerance (weight -1)."""
+    return c.accumulated_hold if c.left_tolerance else 0.0
+
+
+def collision(c: StepContext) -> float:
+    return 1.0 if c.collision else 0.0
+
+
+def success(c: StepContext) -> float:
+    return 1.0 if c.success else 0.0
+
+
+def joint_limit(c: StepContext) -> float:
+    return 1.0 if c.joint_limit else 0.0
+
+
+def safety_margin(c: StepContext) -> float:
+    """tau * (1 - d_sm / d_th) * |v_base,xy| while the LIDAR clearance d_sm is within d_th (baseline only)."""
+    if c.safety_dist_m > c.safety_threshold_m:
+        return 0.0
+    return c.dt_s * (1.0 - c.safety_dist_m / c.safety_threshold_m) * c.base_speed_mps
+
+
+TERMS = {f.__name__: f for f in (time, path_deviation, path_progress, hold_time, hold_distance, hold_refund,
+                                   collision, success, joint_limit, safety_margin)}
+HOLD_TERMS = ("hold_time", "hold_distance")

@@ -1,0 +1,142 @@
+"""Front and rear 2D LIDARs (SPEC §2): 201 beams each over +-119.4 deg, 0.1-5.0 m, noise model.
+
+Two backends cast the same 402 beams in one batch:
+- `analytic` (default): exact ray/box slab tests in numpy against the scene boxes that cut the scan plane. Every
+  obstacle in these scenes is an axis-aligned box and the robot is kept out of the scan (as a collision filter
+  does in PyBullet), so this is the same geometry as PyBullet's query at a fraction of the cost;
+  `tests/sim/test_lidar.py` checks both agree.
+- `bullet`: PyBullet's `rayTestBatch` against the scene bodies.
+
+Ranges are distances from the sensor origin (a beam that hits nothing reads the 5.0 m maximum).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from wbc.sim.scenes import Box
+from wbc.sim.world import World
+
+# Calibration rectangle around base_link used for the safety distance (SPEC §4.1): x = +0.5, -0.52, y = +-0.41.
+CALIB_RECT_M = (-0.52, 0.5, -0.41, 0.41)
+
+
+@dataclass(frozen=True)
+class LidarParams:
+    n_beams: int = 201
+    fov_half_rad: float = 2.0944 * 200 / 201  # beam i at (i - 100) * (2/201) * 2.0944 rad (SPEC §2)
+    range_min_m: float = 0.1
+    range_max_m: float = 5.0
+    noise_std_m: float = 0.015
+    dropout_prob: float = 0.025
+    noise: bool = True
+    backend: str = "analytic"  # analytic | bullet
+
+    def __post_init__(self) -> None:
+        if self.backend not in ("analytic", "bullet"):
+            raise ValueError(f"lidar.backend: {self.backend!r} not in ('analytic', 'bullet')")
+        if self.n_beams < 1:
+            raise ValueError(f"lidar.n_beams: {self.n_beams} must be >= 1")
+        if not 0 <= self.range_min_m < self.range_max_m:
+            raise ValueError(f"lidar.range_min_m/range_max_m: [{self.range_min_m}, {self.range_max_m}] is empty")
+        if self.noise_std_m < 0 or not 0 <= self.dropout_prob <= 1:
+            raise ValueError("lidar.noise_std_m must be >= 0 and lidar.dropout_prob in [0, 1]")
+
+
+def ray_box_distances(origins: np.ndarray, dirs: np.ndarray, boxes_2d: np.ndarray, r_min: float,
+                      r_max: float) -> np.ndarray:
+    """Distance along each ray (origin [N, 2], unit direction [N, 2]) to the first box hit within [r_min, r_max],
+    by the slab method, all rays against all boxes in one batch of array operations.
+
+    `boxes_2d` is [M, 4] as (xmin, ymin, xmax, ymax). A ray whose start point lies inside a box reads r_min.
+    Returns [N] distances, r_max where nothing is hit.
+    """
+    if len(boxes_2d) == 0:
+        return np.full(len(dirs), r_max)
+    inv = 1.0 / np.where(dirs == 0.0, 1e-300, dirs)
+    ox, oy, ix, iy = origins[:, 0:1], origins[:, 1:2], inv[:, 0:1], inv[:, 1:2]
+    ax = (boxes_2d[:, 0] - ox) * ix
+    bx = (boxes_2d[:, 2] - ox) * ix
+    ay = (boxes_2d[:, 1] - oy) * iy
+    by = (boxes_2d[:, 3] - oy) * iy
+    tnear = np.maximum(np.maximum(np.minimum(ax, bx), np.minimum(ay, by)), r_min)
+    tfar = np.minimum(np.maximum(ax, bx), np.maximum(ay, by))
+    return np.where((tnear <= tfar) & (tnear <= r_max), tnear, r_max).min(axis=1)
+
+
+class Lidar:
+    """Both scanners of the base. `scan()` returns (noisy [2*n], noise-free [2*n]) ranges, front then rear."""
+
+    def __init__(self, world: World, params: LidarParams) -> None:
+        self.world = world
+        self.p = params
+        i = np.arange(params.n_beams)
+        half = (params.n_beams - 1) / 2
+        self.angles = (i - half) / max(half, 1) * params.fov_half_rad
+        self._cos, self._sin = np.cos(self.angles), np.sin(self.angles)
+        self._boxes_2d = np.zeros((0, 4))
+        self.calibration = None
+
+    def set_scene(self, boxes: tuple[Box, ...], scan_height_m: float) -> None:
+        """Keep the boxes that cut the scan plane, as 2D rectangles."""
+        rows = [(b.lo[0], b.lo[1], b.hi[0], b.hi[1]) for b in boxes if b.lo[2] <= scan_height_m <= b.hi[2]]
+        self._boxes_2d = np.array(rows, dtype=np.float64).reshape(-1, 4)
+
+    def beams(self, sensors: list[tuple[np.ndarray, float, float]]) -> tuple[np.ndarray, np.ndarray]:
+        """World origins [2n, 2] and unit directions [2n, 2] of all beams, for (xy, heading, z) sensor poses."""
+        n = len(self.angles)
+        origins = np.empty((len(sensors) * n, 2))
+        dirs = np.empty((len(sensors) * n, 2))
+        for k, (xy, heading, _) in enumerate(sensors):
+            c, s = math.cos(heading), math.sin(heading)
+            origins[k * n:(k + 1) * n] = xy
+            dirs[k * n:(k + 1) * n, 0] = c * self._cos - s * self._sin
+            dirs[k * n:(k + 1) * n, 1] = s * self._cos + c * self._sin
+        return origins, dirs
+
+    def ranges(self, sensors: list[tuple[np.ndarray, float, float]]) -> np.ndarray:
+        """Noise-free ranges of all beams, front then rear."""
+        p = self.p
+        origins, dirs = self.beams(sensors)
+        if p.backend == "analytic":
+            boxes = self._boxes_2d
+            if len(boxes):
+                # only boxes within reach of a sensor can be hit
+                c = (origins[0] + origins[-1]) / 2
+                reach = p.range_max_m + 0.5 * float(np.hypot(*(origins[0] - origins[-1])))
+                dx = np.maximum(np.maximum(boxes[:, 0] - c[0], c[0] - boxes[:, 2]), 0.0)
+                dy = np.maximum(np.maximum(boxes[:, 1] - c[1], c[1] - boxes[:, 3]), 0.0)
+                boxes = boxes[dx * dx + dy * dy <= reach * reach]
+            return ray_box_distances(origins, dirs, boxes, p.range_min_m, p.range_max_m)
+        z = sensors[0][2]
+        o3 = np.hstack([origins, np.full((len(origins), 1), z)])
+        d3 = np.hstack([dirs, np.zeros((len(dirs), 1))])
+        return self.world.ray_ranges(o3, d3, p.range_min_m, p.range_max_m)
+
+    def add_noise(self, clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Additive N(0, 0.015 m); with p = 0.025 a beam reads the maximum; clipped to [0, max] (SPEC §2)."""
+        p = self.p
+        if not p.noise:
+            return clean.copy()
+        noisy = clean + rng.normal(0.0, p.noise_std_m, clean.shape)
+        noisy[rng.random(clean.shape) < p.dropout_prob] = p.range_max_m
+        np.minimum(noisy, p.range_max_m, out=noisy)
+        return np.maximum(noisy, 0.0, out=noisy)
+
+    def calibrate(self, laser_offsets: tuple[tuple[float, float, float], ...]) -> np.ndarray:
+        """Ranges of every beam to the calibration rectangle around base_link, robot at the origin (SPEC §4.1)."""
+        x0, x1, y0, y1 = CALIB_RECT_M
+        sensors = [(np.array(off[:2]), 0.0 if k == 0 else math.pi, off[2]) for k, off in enumerate(laser_offsets)]
+        origins, dirs = self.beams(sensors)
+        with np.errstate(divide="ignore"):
+            tx = np.where(dirs[:, 0] > 0, (x1 - origins[:, 0]) / dirs[:, 0], (x0 - origins[:, 0]) / dirs[:, 0])
+            ty = np.where(dirs[:, 1] > 0, (y1 - origins[:, 1]) / dirs[:, 1], (y0 - origins[:, 1]) / dirs[:, 1])
+        self.calibration = np.minimum(np.abs(tx), np.abs(ty))
+        return self.calibration
+
+    def safety_distance(self, clean: np.ndarray) -> float:
+        """d_sm = min over beams of (noise-free range - calibration range)."""
+        return float(np.min(clean - self.calibration))

@@ -1,0 +1,152 @@
+"""The one owner of a PyBullet client: scene boxes, collision queries, the optional PyBullet ray query, rendering.
+
+Every env makes its own `World` (one DIRECT client each, no global client). Nothing is ever dynamically stepped:
+the robot is kinematic (SPEC §1: fixed base moved by velocity resets, arm joints tracking velocity targets with
+force 1e10), so the world only needs poses written and collision detection run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import sys
+
+import numpy as np
+import pybullet
+import pybullet_data
+from pybullet_utils import bullet_client
+
+from wbc.sim.scenes import Box
+
+# Collision groups: scene bodies are group 1, robot bodies group 2. Robot bodies collide with the scene only;
+# the few robot-robot pairs that count (SPEC §1 self-collision) are enabled one by one.
+SCENE_GROUP = 1
+ROBOT_GROUP = 2
+
+_COLOURS = {
+    "wall": (0.75, 0.75, 0.72, 1.0),
+    "obstacle": (0.55, 0.42, 0.30, 1.0),
+    "bookcase": (0.92, 0.92, 0.90, 1.0),
+    "block": (0.45, 0.55, 0.70, 1.0),
+}
+
+
+@contextlib.contextmanager
+def _silenced_stdout():
+    """PyBullet's C code prints 'argv[0]=' on every connect; keep it off stdout (where JSON results go)."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+        yield
+    finally:
+        try:
+            ctypes.CDLL(None).fflush(None)
+        except (OSError, AttributeError):
+            pass
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(devnull)
+
+
+class World:
+    """A PyBullet DIRECT client with the scene's boxes addressed as one group."""
+
+    def __init__(self) -> None:
+        with _silenced_stdout():
+            self.client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
+        self.client.setGravity(0, 0, 0)
+        self._scene_bodies: list[int] = []
+        self._shapes: dict[tuple, tuple[int, int]] = {}
+
+    # ------------------------------------------------------------------ scene
+    def set_boxes(self, boxes: tuple[Box, ...]) -> None:
+        """Replace the scene by these boxes (static bodies in the scene collision group)."""
+        c = self.client
+        for b in self._scene_bodies:
+            c.removeBody(b)
+        self._scene_bodies = []
+        for box in boxes:
+            he = tuple(round(v, 6) for v in box.half_extents)
+            key = (he, box.kind)
+            if key not in self._shapes:
+                col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=he)
+                vis = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=he, rgbaColor=_COLOURS[box.kind])
+                self._shapes[key] = (col, vis)
+            col, vis = self._shapes[key]
+            body = c.createMultiBody(0.0, col, vis, box.center)
+            c.setCollisionFilterGroupMask(body, -1, SCENE_GROUP, SCENE_GROUP | ROBOT_GROUP)
+            self._scene_bodies.append(body)
+
+    @property
+    def scene_bodies(self) -> list[int]:
+        return list(self._scene_bodies)
+
+    def add_marker(self, radius_m: float, rgba: tuple[float, float, float, float]) -> int:
+        """A visual-only sphere (no collision shape: rays and contacts ignore it)."""
+        c = self.client
+        vis = c.createVisualShape(pybullet.GEOM_SPHERE, radius=radius_m, rgbaColor=rgba)
+        return c.createMultiBody(0.0, -1, vis, (0.0, 0.0, -5.0))
+
+    def move(self, body: int, position: tuple[float, float, float]) -> None:
+        self.client.resetBasePositionAndOrientation(body, position, (0.0, 0.0, 0.0, 1.0))
+
+    # ------------------------------------------------------------------ queries
+    def contacts(self, bodies: tuple[int, ...], margin_m: float = 0.0) -> list[tuple[int, int, int, int]]:
+        """Run collision detection once and return (bodyA, linkA, bodyB, linkB) of every contact of `bodies`
+        whose signed distance is below `margin_m` (0 = touching or penetrating)."""
+        c = self.client
+        c.performCollisionDetection()
+        out = []
+        for body in bodies:
+            for pt in c.getContactPoints(bodyA=body):
+                if pt[8] < margin_m:
+                    out.append((pt[1], pt[3], pt[2], pt[4]))
+        return out
+
+    def clearance(self, bodies: tuple[int, ...], max_dist_m: float) -> float:
+        """Smallest signed distance between `bodies` and the scene, capped at `max_dist_m` (negative: penetration)."""
+        c = self.client
+        best = max_dist_m
+        for body in bodies:
+            for other in self._scene_bodies:
+                for pt in c.getClosestPoints(body, other, max_dist_m):
+                    best = min(best, pt[8])
+        return best
+
+    def ray_ranges(self, origins: np.ndarray, directions: np.ndarray, r_min: float, r_max: float) -> np.ndarray:
+        """PyBullet ray batch from origin + r_min * d to origin + r_max * d against scene bodies only.
+
+        Returns the distance from the origin to the hit (r_max when nothing is hit), shape [N].
+        """
+        start = origins + r_min * directions
+        end = origins + r_max * directions
+        hits = self.client.rayTestBatch(start, end, 1, collisionFilterMask=SCENE_GROUP)
+        frac = np.fromiter((h[2] if h[0] >= 0 else 1.0 for h in hits), dtype=np.float64, count=len(hits))
+        return r_min + frac * (r_max - r_min)
+
+    # ------------------------------------------------------------------ rendering
+    def render(self, target: tuple[float, float, float], width: int, height: int, distance_m: float = 3.5,
+               yaw_deg: float = 45.0, pitch_deg: float = -50.0) -> np.ndarray:
+        """An RGB image [H, W, 3] from TinyRenderer (works without a display)."""
+        c = self.client
+        view = c.computeViewMatrixFromYawPitchRoll(target, distance_m, yaw_deg, pitch_deg, 0.0, 2)
+        proj = c.computeProjectionMatrixFOV(60.0, width / height, 0.05, 40.0)
+        _, _, rgba, _, _ = c.getCameraImage(width, height, view, proj, renderer=pybullet.ER_TINY_RENDERER)
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+
+    def close(self) -> None:
+        if self.client is not None:
+            try:
+                self.client.disconnect()
+            except pybullet.error:
+                pass
+            self.client = None
