@@ -8,6 +8,7 @@ x, y, yaw (base frame) and q1, q4 (SPEC §3).
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import time
 from typing import Any, Mapping
@@ -70,6 +71,26 @@ class WBCEnv(gym.Env):
         render_size: tuple[int, int] = (480, 360),
     ) -> None:
         super().__init__()
+        self._configure(**{k: v for k, v in locals().items() if k not in ("self", "__class__")})
+        self._build()
+
+    @classmethod
+    def check_kwargs(cls, **kwargs: Any) -> None:
+        """Validate constructor keywords without starting a simulator; raises a one-line ValueError."""
+        try:
+            bound = inspect.signature(cls.__init__).bind(None, **kwargs)
+        except TypeError as e:
+            raise ValueError(f"env kwargs: {e}") from None
+        bound.apply_defaults()
+        args = dict(bound.arguments)
+        args.pop("self")
+        cls.__new__(cls)._configure(**args)
+
+    def _configure(self, scene, reward, reward_weights, tolerance_m, timeout_s, hold_time_s, hold_distance_shape,
+                   safety_threshold_m, scene_params, robot_params, lidar_params, obs_noise, action_noise,
+                   goal_obs_noise, vel_obs_noise, prob_new_layout, prob_proceed, hpf_cells_per_m, render_mode,
+                   render_size) -> None:
+        """Check every keyword and set the plain attributes (no PyBullet here)."""
         if scene not in ("corridor", "gap", "gap_test"):
             raise ValueError(f"scene: {scene!r} not in ('corridor', 'gap', 'gap_test')")
         if render_mode not in (None, "rgb_array"):
@@ -115,13 +136,16 @@ class WBCEnv(gym.Env):
         self.goal_obs_noise, self.vel_obs_noise = float(goal_obs_noise), float(vel_obs_noise)
         self.prob_new_layout, self.prob_proceed = float(prob_new_layout), float(prob_proceed)
         self.render_mode, self.render_size = render_mode, tuple(render_size)
+        self.hpf_cells_per_m = float(hpf_cells_per_m)
 
+    def _build(self) -> None:
+        """World, robot, sensors, planner and spaces."""
         self.world = World()
         self.robot = Robot(self.world, self.robot_p)
         self.lidar = Lidar(self.world, self.lidar_p)
         self.lidar.calibrate(LASER_OFFSETS_M)
         self.scan_z = BASE_Z_M + LASER_OFFSETS_M[0][2]
-        self.planner = HPFPlanner(cells_per_m=hpf_cells_per_m)
+        self.planner = HPFPlanner(cells_per_m=self.hpf_cells_per_m)
         self._goal_marker = self.world.add_marker(0.04, (0.1, 0.8, 0.2, 1.0))
 
         self.action_space = gym.spaces.MultiDiscrete([self.robot_p.n_bins] * 5)

@@ -1,0 +1,9 @@
+# Goal-tolerance ADR (SPEC §6): 0.5 -> 0.05 m in 25 steps; shrink at >= 0.63 success, grow back at <= 0.10 only
+# after a shrink; success rate = mean over sims of their last 5 episodes; applied once per PPO iteration.
+enabled: true
+tolerance_start_m: 0.5
+tolerance_end_m: 0.05
+steps: 25
+shrink_at: 0.63
+grow_at: 0.10
+window: 5

@@ -1,0 +1,26 @@
+# One training run: `python -m wbc.run reward=clamp env=gap`; pick one option per group on the command line.
+defaults:
+  - schema                # structured-config schema (wbc/config.py): a typo or a wrong type fails at composition
+  - env: gap              # corridor | gap | gap_test
+  - reward: clamp         # clamp (the paper's method) | baseline (Kindle et al.)
+  - adr: tolerance        # tolerance (the SPEC §6 curriculum) | fixed (a constant tolerance)
+  - agent: ppo            # PPO with the reference scan-block network
+  - budget: laptop        # smoke (< 2 min) | laptop (~1 h on 2 cores) | paper (60M / 30M frames)
+  - logger: wandb         # wandb (offline) | csv; metrics.csv is always written
+  - _self_
+
+seed: 0
+device: auto              # learner device: auto (cuda if available) | cpu | cuda; sims always run on the CPU
+run_name: ${env.name}-${reward.name}-s${seed}
+resume: null              # a run directory: continue it from checkpoints/latest.pt to the same budget
+checkpoint_every: 10      # PPO iterations between numbered checkpoints; latest.pt is rewritten every iteration
+progress: true            # tqdm progress bar on stderr
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${run_name}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.override_dirname}

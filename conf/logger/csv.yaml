@@ -1,0 +1,5 @@
+# metrics.csv only (it is always written); no wandb.
+wandb: false
+project: wbc
+group: null
+tags: []

@@ -1,0 +1,45 @@
+"""PPO pieces from the `agent` config: TorchRL's ClipPPOLoss and GAE, Adam, and the reference's lr schedule."""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import torch
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+
+def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
+    """Clipped surrogate (clip 0.2, no value clipping by default), MSE value loss, entropy bonus; GAE(gamma, lambda).
+
+    `ac` is a `wbc.agent.models.ActorCritic`: the loss uses its value head (the trunk runs once per minibatch),
+    GAE its full critic."""
+    loss = ClipPPOLoss(
+        ac.actor, ac.value_head,
+        clip_epsilon=agent["clip_epsilon"],
+        entropy_coeff=agent["entropy_coef"],
+        critic_coeff=agent["critic_coef"],
+        loss_critic_type="l2",
+        normalize_advantage=agent["normalize_advantage"],
+        clip_value=agent["clip_epsilon"] if agent["clip_value"] else None,
+    )
+    gae = GAE(gamma=agent["gamma"], lmbda=agent["gae_lambda"], value_network=ac.critic, average_gae=False)
+    return loss, gae
+
+
+def make_optimizer(params, agent: Mapping) -> torch.optim.Adam:
+    return torch.optim.Adam(params, lr=agent["lr"], eps=agent["adam_eps"])
+
+
+def learning_rate(progress: float, agent: Mapping) -> float:
+    """lr at training progress in [0, 1] (SPEC §7.2): `lr` for the first `lr_hold_fraction`, then linear down to
+    `lr_end` at `lr_decay_end_fraction`, then constant. `constant` keeps `lr` throughout."""
+    lr, lr_end = agent["lr"], agent["lr_end"]
+    if agent["lr_schedule"] == "constant":
+        return lr
+    hold, end = agent["lr_hold_fraction"], agent["lr_decay_end_fraction"]
+    if progress <= hold:
+        return lr
+    if progress >= end:
+        return lr_end
+    return lr + (lr_end - lr) * (progress - hold) / (end - hold)

@@ -1,0 +1,175 @@
+"""Structured-config schema and value checks for `conf/`.
+
+The dataclasses are stored in Hydra's ConfigStore as `schema` (first in `conf/config.yaml`'s defaults), so an unknown
+key or a wrong type fails at composition with Hydra's message. `check()` then tests ranges and cross-field rules and
+returns the first problem as one line naming the key, before anything is built.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+
+@dataclass
+class LidarCfg:
+    noise: bool = True
+    backend: str = "analytic"
+
+
+@dataclass
+class PaperBudgetCfg:
+    frames: int = MISSING
+    sims: int = MISSING
+
+
+@dataclass
+class EnvCfg:
+    name: str = MISSING
+    id: str = MISSING
+    timeout_s: float = 120.0
+    prob_new_layout: float = 0.25
+    prob_proceed: float = 0.0
+    obs_noise: bool = True
+    action_noise: bool = True
+    lidar: LidarCfg = field(default_factory=LidarCfg)
+    scene: Dict[str, Any] = field(default_factory=dict)
+    paper: PaperBudgetCfg = field(default_factory=PaperBudgetCfg)
+
+
+@dataclass
+class RewardCfg:
+    name: str = MISSING
+    joint_limit_mode: str = "clamp"
+    clamp_mode: str = "clip_cmd"
+    clamp_eps_rad: float = 0.01
+    hold_time_s: float = 1.0
+    hold_distance_shape: str = "linear"
+    safety_threshold_m: float = 0.3
+    weights: Dict[str, Optional[float]] = field(default_factory=dict)
+
+
+@dataclass
+class AdrCfg:
+    enabled: bool = True
+    tolerance_start_m: float = 0.5
+    tolerance_end_m: float = 0.05
+    steps: int = 25
+    shrink_at: float = 0.63
+    grow_at: float = 0.10
+    window: int = 5
+
+
+@dataclass
+class AgentCfg:
+    name: str = "ppo"
+    lr: float = 2.5e-4
+    lr_end: float = 2.0e-4
+    lr_schedule: str = "piecewise"
+    lr_hold_fraction: float = 0.005
+    lr_decay_end_fraction: float = 0.8
+    clip_epsilon: float = 0.2
+    clip_value: bool = False
+    gamma: float = 0.999
+    gae_lambda: float = 0.8
+    entropy_coef: float = 0.003760312514286235
+    critic_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    adam_eps: float = 1e-5
+    epochs: int = 30
+    minibatches: int = 8
+    normalize_advantage: bool = True
+    recompute_gae_each_epoch: bool = False
+
+
+@dataclass
+class BudgetCfg:
+    name: str = MISSING
+    frames: int = MISSING
+    num_workers: int = 1
+    sims_per_worker: int = 1
+    steps_per_sim: int = 2048
+    epochs: Optional[int] = None
+    minibatches: Optional[int] = None
+
+
+@dataclass
+class LoggerCfg:
+    wandb: bool = True
+    project: str = "wbc"
+    group: Optional[str] = None
+    tags: List[str] = field(default_factory=list)
+
+
+@dataclass
+class Config:
+    env: EnvCfg = MISSING
+    reward: RewardCfg = MISSING
+    adr: AdrCfg = MISSING
+    agent: AgentCfg = MISSING
+    budget: BudgetCfg = MISSING
+    logger: LoggerCfg = MISSING
+    seed: int = 0
+    device: str = "auto"
+    run_name: str = "run"
+    resume: Optional[str] = None
+    checkpoint_every: int = 10
+    progress: bool = True
+
+
+def register() -> None:
+    ConfigStore.instance().store(name="schema", node=Config)
+
+
+def _positive(cfg, key: str) -> str | None:
+    v = _get(cfg, key)
+    return None if v is not None and v > 0 else f"{key}={v} must be > 0"
+
+
+def _get(cfg, key: str):
+    node = cfg
+    for part in key.split("."):
+        node = node[part]
+    return node
+
+
+def check(cfg) -> str | None:
+    """First problem with the composed config, as one line naming the key; None if it is fine."""
+    for key in ("agent.lr", "agent.lr_end", "agent.clip_epsilon", "agent.gae_lambda", "agent.adam_eps",
+                "agent.max_grad_norm", "agent.epochs", "agent.minibatches", "budget.frames", "budget.num_workers",
+                "budget.sims_per_worker", "budget.steps_per_sim", "adr.tolerance_start_m", "adr.tolerance_end_m",
+                "adr.steps", "adr.window", "env.timeout_s", "checkpoint_every", "reward.hold_time_s"):
+        if (msg := _positive(cfg, key)) is not None:
+            return msg
+    for key in ("agent.gamma", "agent.gae_lambda", "env.prob_new_layout", "env.prob_proceed", "adr.shrink_at",
+                "adr.grow_at", "agent.lr_hold_fraction", "agent.lr_decay_end_fraction"):
+        v = _get(cfg, key)
+        if not 0.0 <= v <= 1.0:
+            return f"{key}={v} must be in [0, 1]"
+    for key in ("agent.entropy_coef", "agent.critic_coef", "reward.clamp_eps_rad"):
+        if _get(cfg, key) < 0:
+            return f"{key}={_get(cfg, key)} must be >= 0"
+    for key in ("budget.epochs", "budget.minibatches"):
+        v = _get(cfg, key)
+        if v is not None and v < 1:
+            return f"{key}={v} must be >= 1 or null"
+    if cfg.adr.tolerance_end_m > cfg.adr.tolerance_start_m:
+        return (f"adr.tolerance_end_m={cfg.adr.tolerance_end_m} > adr.tolerance_start_m="
+                f"{cfg.adr.tolerance_start_m}")
+    if cfg.adr.grow_at >= cfg.adr.shrink_at:
+        return f"adr.grow_at={cfg.adr.grow_at} must be < adr.shrink_at={cfg.adr.shrink_at}"
+    if cfg.agent.lr_schedule not in ("piecewise", "constant"):
+        return f"agent.lr_schedule={cfg.agent.lr_schedule!r} not in (piecewise, constant)"
+    if cfg.device not in ("auto", "cpu", "cuda"):
+        return f"device={cfg.device!r} not in (auto, cpu, cuda)"
+    if cfg.env.lidar.backend not in ("analytic", "bullet"):
+        return f"env.lidar.backend={cfg.env.lidar.backend!r} not in (analytic, bullet)"
+    batch = cfg.budget.num_workers * cfg.budget.sims_per_worker * cfg.budget.steps_per_sim
+    minibatches = cfg.budget.minibatches or cfg.agent.minibatches
+    if batch % minibatches:
+        return (f"budget: frames per batch {batch} (num_workers x sims_per_worker x steps_per_sim) is not divisible "
+                f"by minibatches={minibatches}")
+    return None

@@ -1,0 +1,142 @@
+"""Several sims stepped as one TorchRL env (batch size [num_sims]) in one process.
+
+TorchRL's per-step bookkeeping is paid once per batch, not once per sim (STACK_NOTES: ~0.3 ms per `GymEnv` step on
+this machine). Each sim is a `wbc` gymnasium env; finished sims are reset through TorchRL's partial-reset mask, so
+the collector keeps the true last observation of every episode in `("next", "observation")` for GAE bootstrapping.
+
+Besides the observation, every step outputs the statistics of the episode a sim just finished (zeros otherwise):
+`episode/return`, `episode/length`, `episode/success`, `episode/termination` (index into TERMINATIONS) and
+`episode/terms` (per-episode sum of each reward term, in `term_names` order) and `episode/tolerance` (the
+goal tolerance the episode ended under). The trainer reads them where `done`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import gymnasium as gym
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+import wbc.envs  # noqa: F401  (registers the ids in spawned workers)
+from wbc.envs.wbc_env import TERMINATIONS
+
+
+class BatchedWBCEnv(EnvBase):
+    """`num_sims` sims of one gymnasium id as a TorchRL env."""
+
+    def __init__(self, env_id: str, num_sims: int, env_kwargs: Mapping[str, Any] | None = None,
+                 seed: int | None = None) -> None:
+        if num_sims < 1:
+            raise ValueError(f"num_sims: {num_sims} must be >= 1")
+        super().__init__(batch_size=torch.Size([num_sims]), device="cpu")
+        self.sims = [gym.make(env_id, disable_env_checker=True, **dict(env_kwargs or {})).unwrapped
+                     for _ in range(num_sims)]
+        first = self.sims[0]
+        self.term_names = list(first.reward_fn.weights)
+        n, k = num_sims, len(self.term_names)
+        obs_space = first.observation_space
+        self.observation_spec = Composite(
+            observation=Bounded(torch.as_tensor(np.broadcast_to(obs_space.low, (n, obs_space.shape[0])).copy()),
+                                torch.as_tensor(np.broadcast_to(obs_space.high, (n, obs_space.shape[0])).copy()),
+                                shape=(n, obs_space.shape[0]), dtype=torch.float32),
+            episode=Composite(
+                {"return": Unbounded((n, 1)), "length": Unbounded((n, 1), dtype=torch.int64),
+                 "success": Unbounded((n, 1), dtype=torch.bool), "termination": Unbounded((n, 1), dtype=torch.int64),
+                 "tolerance": Unbounded((n, 1)),
+                 "terms": Unbounded((n, k))}, shape=(n,)),
+            shape=(n,))
+        self.action_spec = Categorical(int(first.action_space.nvec[0]), shape=(n, len(first.action_space.nvec)),
+                                       dtype=torch.int64)
+        self.reward_spec = Unbounded((n, 1))
+        self.done_spec = Composite({k: Categorical(2, (n, 1), dtype=torch.bool)
+                                    for k in ("done", "terminated", "truncated")}, shape=(n,))
+        self._obs = np.zeros((n, obs_space.shape[0]), dtype=np.float32)
+        self._ret = np.zeros(n)
+        self._len = np.zeros(n, dtype=np.int64)
+        self._terms = np.zeros((n, k))
+        self._seeds: list[int | None] = [seed + i if seed is not None else None for i in range(n)]
+        self._term_index = {name: i for i, name in enumerate(self.term_names)}
+
+    # ------------------------------------------------------------------ knobs the trainer uses
+    def set_tolerance(self, tolerance_m: float) -> None:
+        for s in self.sims:
+            s.set_tolerance(tolerance_m)
+
+    def get_tolerance(self) -> float:
+        return self.sims[0].tolerance_m
+
+    def _set_seed(self, seed: int | None) -> None:
+        """Sim i is reset with seed + i on its next reset; returns nothing (TorchRL 0.14 convention)."""
+        if seed is not None:
+            self._seeds = [int(seed) + i for i in range(len(self.sims))]
+
+    # ------------------------------------------------------------------ TorchRL API
+    def _episode_td(self, ret, length, success, term, terms, tol) -> TensorDict:
+        n = len(self.sims)
+        return TensorDict({"return": torch.as_tensor(ret, dtype=torch.float32).view(n, 1),
+                           "tolerance": torch.as_tensor(tol, dtype=torch.float32).view(n, 1),
+                           "length": torch.as_tensor(length, dtype=torch.int64).view(n, 1),
+                           "success": torch.as_tensor(success, dtype=torch.bool).view(n, 1),
+                           "termination": torch.as_tensor(term, dtype=torch.int64).view(n, 1),
+                           "terms": torch.as_tensor(terms, dtype=torch.float32)}, batch_size=[n])
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        n = len(self.sims)
+        mask = np.ones(n, dtype=bool)
+        if tensordict is not None and "_reset" in tensordict.keys():
+            mask = tensordict.get("_reset").reshape(n).numpy()
+        for i in np.flatnonzero(mask):
+            obs, _ = self.sims[i].reset(seed=self._seeds[i])
+            self._seeds[i] = None
+            self._obs[i] = obs
+            self._ret[i], self._len[i] = 0.0, 0
+            self._terms[i] = 0.0
+        zeros = np.zeros(n)
+        done = torch.zeros((n, 1), dtype=torch.bool)
+        return TensorDict({"observation": torch.from_numpy(self._obs.copy()),
+                           "episode": self._episode_td(zeros, zeros, zeros, zeros, np.zeros_like(self._terms), zeros),
+                           "done": done, "terminated": done.clone(), "truncated": done.clone()}, batch_size=[n])
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        n = len(self.sims)
+        actions = tensordict.get("action").numpy()
+        reward = np.zeros(n, dtype=np.float32)
+        term = np.zeros(n, dtype=bool)
+        trunc = np.zeros(n, dtype=bool)
+        ep_ret, ep_len, ep_succ = np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
+        ep_term, ep_terms, ep_tol = np.zeros(n, dtype=np.int64), np.zeros_like(self._terms), np.zeros(n)
+        for i, sim in enumerate(self.sims):
+            obs, r, te, tr, info = sim.step(actions[i])
+            self._obs[i] = obs
+            reward[i], term[i], trunc[i] = r, te, tr
+            self._ret[i] += r
+            self._len[i] += 1
+            for name, v in info["reward_terms"].items():
+                self._terms[i, self._term_index[name]] += v
+            if te or tr:
+                ep_ret[i], ep_len[i], ep_succ[i] = self._ret[i], self._len[i], info["is_success"]
+                ep_term[i] = TERMINATIONS.index(info["termination"])
+                ep_terms[i] = self._terms[i]
+                ep_tol[i] = info["tolerance_m"]
+        done = torch.from_numpy(term | trunc).view(n, 1)
+        return TensorDict({"observation": torch.from_numpy(self._obs.copy()),
+                           "reward": torch.from_numpy(reward).view(n, 1),
+                           "episode": self._episode_td(ep_ret, ep_len, ep_succ, ep_term, ep_terms, ep_tol),
+                           "done": done, "terminated": torch.from_numpy(term).view(n, 1),
+                           "truncated": torch.from_numpy(trunc).view(n, 1)}, batch_size=[n])
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        for s in self.sims:
+            s.close()
+        self.sims = []
+        super().close(raise_if_closed=raise_if_closed)
+
+
+def make_batched_env(env_id: str, num_sims: int, env_kwargs: Mapping[str, Any] | None = None,
+                     seed: int | None = None) -> BatchedWBCEnv:
+    """Top-level factory (picklable for TorchRL's spawned workers)."""
+    return BatchedWBCEnv(env_id, num_sims, env_kwargs, seed)

@@ -1,0 +1,79 @@
+"""Entry point: `python -m wbc.run reward=clamp env=gap [budget=smoke] [seed=1] [resume=<run_dir>]`.
+
+The only module (with wbc/config.py) that imports Hydra. It composes and checks the config, then hands a plain dict
+to `wbc.train.train`. A bad value exits with status 2 and one line naming the key, before any sim starts.
+
+Resuming: `resume=<run_dir>` continues that run in its own directory from checkpoints/latest.pt, with the config
+stored there; Hydra's files for the resuming invocation go to <run_dir>/.hydra/resume-<time>/ so nothing the
+original run wrote is overwritten.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("WANDB_MODE", "offline")  # before anything can import wandb
+
+import hydra  # noqa: E402
+from hydra.core.hydra_config import HydraConfig  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
+
+from wbc import config as schema  # noqa: E402
+
+schema.register()
+
+
+def _fail(msg: str) -> None:
+    print(f"error: {msg}", file=sys.stderr)
+    sys.exit(2)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+def main(cfg: DictConfig) -> dict | None:
+    resume = cfg.get("resume")
+    if resume:
+        run_dir = Path(resume)
+        stored = run_dir / ".hydra" / "config.yaml"
+        if not (run_dir / "checkpoints" / "latest.pt").is_file() or not stored.is_file():
+            _fail(f"resume={resume}: no checkpoints/latest.pt and .hydra/config.yaml there")
+        cfg = OmegaConf.merge(OmegaConf.structured(schema.Config), OmegaConf.load(stored))
+        cfg.resume = str(run_dir)
+    else:
+        run_dir = Path(HydraConfig.get().runtime.output_dir)
+    problem = schema.check(cfg)
+    if problem:
+        _fail(problem)
+    if resume:
+        ignored = [o for o in HydraConfig.get().overrides.task if not o.startswith(("resume=", "hydra."))]
+        if ignored:
+            print(f"warning: resuming with the stored config; ignored overrides: {' '.join(ignored)}",
+                  file=sys.stderr)
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    import torch.multiprocessing as mp  # heavy imports only after the config is known to be good
+
+    from wbc.train import check_env_config, train
+
+    # joblib's loky start method breaks TorchRL workers (STACK_NOTES); spawn is what TorchRL uses anyway
+    mp.set_start_method("spawn", force=True)
+
+    try:
+        check_env_config(plain)
+    except ValueError as e:
+        _fail(str(e))
+    return train(plain, run_dir)
+
+
+def _route_resume(argv: list[str]) -> list[str]:
+    """Send Hydra's own output of a resuming invocation into the resumed run's directory."""
+    resume = next((a.split("=", 1)[1] for a in argv if a.startswith("resume=")), None)
+    if resume and resume not in ("null", "None") and not any(a.startswith("hydra.run.dir=") for a in argv):
+        argv = argv + [f"hydra.run.dir={resume}", f"hydra.output_subdir=.hydra/resume-{time.strftime('%Y%m%d-%H%M%S')}"]
+    return argv
+
+
+if __name__ == "__main__":
+    sys.argv = [sys.argv[0]] + _route_resume(sys.argv[1:])
+    main()

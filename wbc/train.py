@@ -1,0 +1,268 @@
+"""PPO training, readable top to bottom: collect -> GAE -> epochs x minibatches -> ADR -> log -> checkpoint.
+
+`train(cfg, run_dir)` takes the resolved config as a plain dict (Hydra stays in `wbc.run`) and writes into
+`run_dir`: metrics.csv, checkpoints/latest.pt (+ every `checkpoint_every` iterations), train.log, wandb/ and
+plots/. It resumes from run_dir/checkpoints/latest.pt when `resume` is set.
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+import math
+import time
+from functools import partial
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+from torchrl.envs import EnvCreator
+from tqdm import tqdm
+
+from wbc.agent.models import make_actor_critic
+from wbc.agent.ppo import learning_rate, make_loss, make_optimizer
+from wbc.curriculum.adr import ToleranceADR
+from wbc.envs.batched import make_batched_env
+from wbc.envs.wbc_env import TERMINATIONS, WBCEnv
+from wbc.runlog import MetricsCSV, WandbRun, atomic_torch_save, load_checkpoint
+
+log = logging.getLogger("wbc.train")
+CHECKPOINT_VERSION = 1
+
+
+def env_kwargs(cfg: dict) -> dict:
+    """gymnasium kwargs of one sim from the `env` and `reward` config groups."""
+    e = cfg["env"]
+    return {"reward": dict(cfg["reward"]), "tolerance_m": cfg["adr"]["tolerance_start_m"],
+            "timeout_s": e["timeout_s"], "prob_new_layout": e["prob_new_layout"], "prob_proceed": e["prob_proceed"],
+            "obs_noise": e["obs_noise"], "action_noise": e["action_noise"], "lidar_params": dict(e["lidar"]),
+            "scene_params": dict(e["scene"])}
+
+
+def check_env_config(cfg: dict) -> None:
+    """Validate the env's kwargs without starting a simulator (raises a one-line ValueError)."""
+    from wbc.envs.registration import ENV_IDS
+
+    if cfg["env"]["id"] not in ENV_IDS:
+        raise ValueError(f"env.id={cfg['env']['id']!r} not in {sorted(ENV_IDS)}")
+    WBCEnv.check_kwargs(**ENV_IDS[cfg["env"]["id"]], **{k: v for k, v in env_kwargs(cfg).items()})
+
+
+def pick_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device=cuda but no CUDA device is available")
+    return torch.device(name)
+
+
+def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed: int):
+    b = cfg["budget"]
+    make = partial(make_batched_env, cfg["env"]["id"], b["sims_per_worker"], env_kwargs(cfg))
+    common = dict(frames_per_batch=frames_per_batch, total_frames=total_frames, split_trajs=False,
+                  auto_register_policy_transforms=False)
+    if b["num_workers"] == 1:
+        collector = Collector(make(), policy, **common)
+    else:
+        collector = Collector([EnvCreator(make)] * b["num_workers"], policy, num_collectors=b["num_workers"],
+                              sync=True, **common)
+    collector.set_seed(seed)
+    return collector
+
+
+def _push_tolerance(collector, tolerance: float, num_workers: int) -> None:
+    """Every sim in every worker gets the ADR tolerance before the next batch is collected."""
+    if num_workers == 1:
+        collector.env.set_tolerance(tolerance)
+    else:
+        collector.map_fn("env.set_tolerance", list_of_args=[(tolerance,)] * num_workers)
+
+
+def _episode_metrics(batch: TensorDict, term_names: list[str]) -> tuple[dict, list[tuple[int, bool]]]:
+    """Statistics of the episodes that ended in this batch, and (sim index, success) for the ADR.
+
+    The batch is [sims, T] from one worker or [workers, sims, T] from several; rows of the flattened [-1, T] view
+    are the global sim indices."""
+    batch = batch.reshape(-1, batch.shape[-1])
+    done = batch["next", "done"].squeeze(-1)
+    n = int(done.sum())
+    out: dict[str, float] = {"train/episodes": n}
+    if n == 0:
+        return out, []
+    ep = batch["next", "episode"][done]
+    sims = torch.nonzero(done)[:, 0].tolist()
+    success = ep["success"].squeeze(-1)
+    term = ep["termination"].squeeze(-1)
+    out["train/success_rate"] = float(success.float().mean())
+    out["train/episode_return"] = float(ep["return"].mean())
+    out["train/episode_length"] = float(ep["length"].float().mean())
+    out["train/episode_tolerance"] = float(ep["tolerance"].mean())
+    for i, reason in enumerate(TERMINATIONS):
+        out[f"episode/termination/{reason}"] = float((term == i).float().mean())
+    for i, name in enumerate(term_names):
+        out[f"reward/{name}"] = float(ep["terms"][:, i].mean())
+    return out, list(zip(sims, success.tolist()))
+
+
+def train(cfg: dict, run_dir: Path) -> dict:
+    """Run (or resume) one training run; returns the last iteration's metrics."""
+    run_dir = Path(run_dir)
+    (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(run_dir / "train.log")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+    logging.getLogger("wbc").addHandler(handler)
+    logging.getLogger("wbc").setLevel(logging.INFO)
+    try:
+        return _train(cfg, run_dir)
+    finally:
+        logging.getLogger("wbc").removeHandler(handler)
+        handler.close()
+
+
+def _train(cfg: dict, run_dir: Path) -> dict:
+    # ---------------------------------------------------------------- derived sizes (one place)
+    agent, budget = cfg["agent"], cfg["budget"]
+    epochs = budget["epochs"] or agent["epochs"]
+    minibatches = budget["minibatches"] or agent["minibatches"]
+    num_sims = budget["num_workers"] * budget["sims_per_worker"]
+    frames_per_batch = num_sims * budget["steps_per_sim"]
+    total_frames = budget["frames"]
+    minibatch_size = frames_per_batch // minibatches
+    device = pick_device(cfg["device"])
+    torch.manual_seed(cfg["seed"])
+
+    # ---------------------------------------------------------------- model, loss, optimiser, curriculum
+    probe = make_batched_env(cfg["env"]["id"], 1, env_kwargs(cfg))
+    sim = probe.sims[0]
+    term_names = list(probe.term_names)
+    ac = make_actor_critic(sim.obs_norm_low, sim.obs_norm_high, n_dims=len(sim.action_space.nvec),
+                           n_bins=int(sim.action_space.nvec[0]))
+    probe.close()
+    actor_critic = ac.module.to(device)
+    actor = ac.actor
+    loss_fn, gae = make_loss(ac, agent)
+    optimizer = make_optimizer(loss_fn.parameters(), agent)
+    a = cfg["adr"]
+    adr = ToleranceADR(a["tolerance_start_m"], a["tolerance_end_m"], a["steps"], a["shrink_at"], a["grow_at"],
+                       a["window"], num_sims=num_sims, enabled=a["enabled"])
+
+    # ---------------------------------------------------------------- resume
+    frames, iteration, wandb_id = 0, 0, None
+    latest = run_dir / "checkpoints" / "latest.pt"
+    if cfg.get("resume"):
+        state = load_checkpoint(latest)
+        if state["config"]["budget"]["frames"] != total_frames or state["config"]["env"]["id"] != cfg["env"]["id"]:
+            raise ValueError(f"resume: {latest} was trained with a different env or budget")
+        actor_critic.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        adr.load_state_dict(state["adr"])
+        torch.set_rng_state(state["torch_rng"])
+        frames, iteration, wandb_id = int(state["frames"]), int(state["iteration"]), state.get("wandb_id")
+        log.info("resumed from %s at iteration %d, %d frames", latest, iteration, frames)
+    metrics_csv = MetricsCSV(run_dir / "metrics.csv", resume_iteration=iteration if cfg.get("resume") else None)
+    lg = cfg["logger"]
+    wandb_run = None
+    if lg["wandb"]:
+        tags = [cfg["env"]["name"], cfg["reward"]["name"], f"seed{cfg['seed']}", budget["name"], *lg["tags"]]
+        wandb_run = WandbRun(run_dir, cfg["run_name"], cfg, lg["project"], lg["group"], tags, run_id=wandb_id)
+
+    # ---------------------------------------------------------------- collector (policy copy on the CPU)
+    policy = actor if device.type == "cpu" else copy.deepcopy(actor).cpu()
+    remaining = total_frames - frames
+    if remaining <= 0:
+        log.info("nothing left to train: %d of %d frames done", frames, total_frames)
+        return {}
+    # A resumed run draws fresh episodes: its sims are re-seeded from the iteration it resumes at.
+    collector = _collector(cfg, policy, frames_per_batch, math.ceil(remaining / frames_per_batch) * frames_per_batch,
+                           seed=cfg["seed"] + 1009 * iteration)
+    _push_tolerance(collector, adr.tolerance, budget["num_workers"])
+    buffer = ReplayBuffer(storage=LazyTensorStorage(frames_per_batch, device=device),
+                          sampler=SamplerWithoutReplacement(), batch_size=minibatch_size)
+    bar = tqdm(total=total_frames, initial=frames, unit="frame", disable=not cfg.get("progress", True),
+               dynamic_ncols=True)
+    log.info("training %s: %d frames, %d sims, %d frames per batch, %d epochs x %d minibatches, device %s",
+             cfg["run_name"], total_frames, num_sims, frames_per_batch, epochs, minibatches, device)
+    row: dict = {}
+    t_collect = time.perf_counter()
+    try:
+        for batch in collector:
+            collect_s = time.perf_counter() - t_collect
+            t_learn = time.perf_counter()
+            iteration += 1
+            frames += batch.numel()
+            # ------------------------------------------------------ learn
+            lr = learning_rate(min(1.0, (frames - batch.numel()) / total_frames), agent)
+            for group in optimizer.param_groups:
+                group["lr"] = lr
+            batch = batch.to(device)
+            sums: dict[str, float] = {}
+            n_updates = 0
+            for epoch in range(epochs):
+                if epoch == 0 or agent["recompute_gae_each_epoch"]:
+                    with torch.no_grad():
+                        gae(batch)
+                    buffer.empty()
+                    buffer.extend(batch.reshape(-1))
+                for _ in range(minibatches):
+                    out = loss_fn(buffer.sample())
+                    loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                    optimizer.zero_grad(set_to_none=True)
+                    loss.backward()
+                    grad_norm = torch.nn.utils.clip_grad_norm_(loss_fn.parameters(), agent["max_grad_norm"])
+                    optimizer.step()
+                    n_updates += 1
+                    for k in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx",
+                              "clip_fraction", "explained_variance"):
+                        sums[k] = sums.get(k, 0.0) + float(out[k].detach().mean())
+                    sums["grad_norm"] = sums.get("grad_norm", 0.0) + float(grad_norm)
+            if policy is not actor:
+                TensorDict.from_module(actor).data.to("cpu").to_module(policy)
+            collector.update_policy_weights_()
+            learn_s = time.perf_counter() - t_learn
+            # ------------------------------------------------------ curriculum
+            episode_stats, outcomes = _episode_metrics(batch.cpu(), term_names)
+            tol_used = adr.tolerance
+            adr.update(outcomes)
+            _push_tolerance(collector, adr.tolerance, budget["num_workers"])
+            # ------------------------------------------------------ log
+            row = {"iteration": iteration, "frames": frames, "adr/tolerance": tol_used,
+                   "adr/next_tolerance": adr.tolerance, "adr/success_rate": adr.success_rate, "lr": lr,
+                   "time/fps": batch.numel() / (collect_s + learn_s), "time/collect_fps": batch.numel() / collect_s,
+                   "time/collect_s": collect_s, "time/learn_s": learn_s,
+                   **{f"loss/{k}" if k.startswith("loss") else f"train/{k}": v / n_updates for k, v in sums.items()},
+                   "train/success_rate": None, "train/episode_return": None, "train/episode_length": None,
+                   "train/episode_tolerance": None, "train/episodes": 0,
+                   **{f"episode/termination/{r}": None for r in TERMINATIONS},
+                   **{f"reward/{t}": None for t in term_names}}
+            row.update(episode_stats)
+            metrics_csv.write(row)
+            if wandb_run is not None:
+                wandb_run.log(row, step=iteration)
+            # ------------------------------------------------------ checkpoint
+            state = {"version": CHECKPOINT_VERSION, "model": actor_critic.state_dict(),
+                     "optimizer": optimizer.state_dict(), "adr": adr.state_dict(), "frames": frames,
+                     "iteration": iteration, "torch_rng": torch.get_rng_state(), "config": cfg,
+                     "wandb_id": wandb_run.id if wandb_run else None}
+            atomic_torch_save(state, run_dir / "checkpoints" / "latest.pt")
+            if iteration % cfg["checkpoint_every"] == 0:
+                atomic_torch_save(state, run_dir / "checkpoints" / f"iter_{iteration:06d}.pt")
+            sr = row.get("train/success_rate")
+            bar.set_postfix(fps=f"{row['time/fps']:.0f}", tol=f"{tol_used:.3f}",
+                            sr="-" if sr is None else f"{sr:.2f}")
+            bar.update(batch.numel())
+            log.info("iter %d frames %d tol %.3f success %s return %s fps %.0f", iteration, frames, tol_used,
+                     "-" if sr is None else f"{sr:.2f}", row.get("train/episode_return"), row["time/fps"])
+            if frames >= total_frames:
+                break
+            t_collect = time.perf_counter()
+    finally:
+        bar.close()
+        collector.shutdown()
+        if wandb_run is not None:
+            wandb_run.finish()
+    from wbc.plots import training_curves
+
+    training_curves(run_dir / "metrics.csv", run_dir / "plots")
+    return row
