@@ -15,6 +15,7 @@ run_name: ${env.name}-${reward.name}-s${seed}
 resume: null              # a run directory: continue it from checkpoints/latest.pt to the same budget
 checkpoint_every: 10      # PPO iterations between numbered checkpoints; latest.pt is rewritten every iteration
 progress: true            # tqdm progress bar on stderr
+torch_threads: 1          # intra-op threads of the learner (and in-process policy); >1 oversubscribes 2 cores
 
 hydra:
   job:

@@ -118,6 +118,7 @@ class Config:
     resume: Optional[str] = None
     checkpoint_every: int = 10
     progress: bool = True
+    torch_threads: int = 1
 
 
 def register() -> None:
@@ -141,7 +142,7 @@ def check(cfg) -> str | None:
     for key in ("agent.lr", "agent.lr_end", "agent.clip_epsilon", "agent.gae_lambda", "agent.adam_eps",
                 "agent.max_grad_norm", "agent.epochs", "agent.minibatches", "budget.frames", "budget.num_workers",
                 "budget.sims_per_worker", "budget.steps_per_sim", "adr.tolerance_start_m", "adr.tolerance_end_m",
-                "adr.steps", "adr.window", "env.timeout_s", "checkpoint_every", "reward.hold_time_s"):
+                "adr.steps", "adr.window", "env.timeout_s", "checkpoint_every", "reward.hold_time_s", "torch_threads"):
         if (msg := _positive(cfg, key)) is not None:
             return msg
     for key in ("agent.gamma", "agent.gae_lambda", "env.prob_new_layout", "env.prob_proceed", "adr.shrink_at",

@@ -47,7 +47,7 @@ def check_env_config(cfg: dict) -> None:
 
     if cfg["env"]["id"] not in ENV_IDS:
         raise ValueError(f"env.id={cfg['env']['id']!r} not in {sorted(ENV_IDS)}")
-    WBCEnv.check_kwargs(**ENV_IDS[cfg["env"]["id"]], **{k: v for k, v in env_kwargs(cfg).items()})
+    WBCEnv.check_kwargs(**{**ENV_IDS[cfg["env"]["id"]], **env_kwargs(cfg)})
 
 
 def pick_device(name: str) -> torch.device:
@@ -68,7 +68,8 @@ def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed
     else:
         collector = Collector([EnvCreator(make)] * b["num_workers"], policy, num_collectors=b["num_workers"],
                               sync=True, **common)
-    collector.set_seed(seed)
+    collector.set_seed(seed)  # sims reset with seed + i from here on...
+    collector.reset()  # ...starting now: the collector's first reset happened before it knew the seed
     return collector
 
 
@@ -131,6 +132,7 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     total_frames = budget["frames"]
     minibatch_size = frames_per_batch // minibatches
     device = pick_device(cfg["device"])
+    torch.set_num_threads(cfg.get("torch_threads", 1))
     torch.manual_seed(cfg["seed"])
 
     # ---------------------------------------------------------------- model, loss, optimiser, curriculum

@@ -1,0 +1,71 @@
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from wbc.agent.models import make_actor_critic
+from wbc.agent.ppo import learning_rate, make_loss
+
+AGENT = dict(lr=2.5e-4, lr_end=2.0e-4, lr_schedule="piecewise", lr_hold_fraction=0.005, lr_decay_end_fraction=0.8,
+             clip_epsilon=0.2, clip_value=False, gamma=0.999, gae_lambda=0.8, entropy_coef=0.00376, critic_coef=0.5,
+             normalize_advantage=True)
+
+
+@pytest.fixture
+def ac():
+    torch.manual_seed(0)
+    return make_actor_critic(torch.zeros(412), torch.ones(412))
+
+
+def test_parameter_count_matches_the_reference(ac):
+    assert sum(p.numel() for p in ac.parameters()) == 367_182  # SPEC §7.1
+
+
+def test_one_categorical_per_dimension(ac):
+    td = TensorDict({"observation": torch.rand(7, 412)}, batch_size=[7])
+    out = ac.actor(td)
+    assert out["action"].shape == (7, 5) and out["action"].dtype == torch.int64
+    assert out["logits"].shape == (7, 5, 5)
+    assert out["action_log_prob"].shape == (7,)
+    dist = ac.actor.get_dist(td)
+    per_dim = torch.distributions.Categorical(logits=out["logits"])
+    torch.testing.assert_close(dist.log_prob(out["action"]), per_dim.log_prob(out["action"]).sum(-1))
+    torch.testing.assert_close(dist.entropy(), per_dim.entropy().sum(-1))
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        greedy = ac.actor(TensorDict({"observation": td["observation"]}, batch_size=[7]))
+    torch.testing.assert_close(greedy["action"], out["logits"].argmax(-1))
+    assert ac.critic(td)["state_value"].shape == (7, 1)
+
+
+def test_single_trunk_pass_loss_has_the_two_pass_gradients(ac):
+    from torchrl.objectives import ClipPPOLoss
+
+    n = 64
+    td = TensorDict({"observation": torch.rand(n, 412)}, batch_size=[n])
+    with torch.no_grad():
+        ac.actor(td)
+    td["advantage"] = torch.randn(n, 1)
+    td["value_target"] = torch.randn(n, 1)
+    fast, _ = make_loss(ac, AGENT)
+    slow = ClipPPOLoss(ac.actor, ac.critic, clip_epsilon=0.2, entropy_coeff=0.00376, critic_coeff=0.5,
+                       loss_critic_type="l2", normalize_advantage=True)
+    grads = []
+    for loss in (fast, slow):
+        ac.module.zero_grad()
+        out = loss(td.clone())
+        (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).backward()
+        grads.append(torch.cat([p.grad.flatten() for p in ac.parameters()]))
+    torch.testing.assert_close(grads[0], grads[1], atol=1e-6, rtol=1e-5)
+    assert {id(p) for p in fast.parameters()} == {id(p) for p in ac.parameters()}  # the optimiser moves the policy
+
+
+def test_learning_rate_schedule():
+    # SPEC §7.2: lr = clip(2.5e-4 + 6.289e-5 (f - 0.995), 2e-4, 2.5e-4), f = 1 - progress
+    for p in (0.0, 0.003, 0.1, 0.4, 0.79, 0.9, 1.0):
+        f = 1 - p
+        ref = min(max(2.5e-4 + 6.289e-5 * (f - 0.995), 2.0e-4), 2.5e-4)
+        assert learning_rate(p, AGENT) == pytest.approx(ref, rel=2e-3)
+    assert learning_rate(0.5, {**AGENT, "lr_schedule": "constant"}) == 2.5e-4
+    assert not math.isnan(learning_rate(0.005, AGENT))

@@ -1,0 +1,89 @@
+import itertools
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import HydraException
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from wbc import config as schema
+
+CONF = str(Path(__file__).resolve().parents[1] / "conf")
+schema.register()
+
+
+def make(overrides=()):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides))
+
+
+def options(group):
+    return sorted(p.stem for p in (Path(CONF) / group).glob("*.yaml"))
+
+
+def test_every_option_composes_and_checks():
+    groups = ["env", "reward", "adr", "budget", "logger", "agent"]
+    for combo in itertools.product(*(options(g) for g in groups)):
+        cfg = make([f"{g}={o}" for g, o in zip(groups, combo)])
+        assert schema.check(cfg) is None, combo
+        plain = OmegaConf.to_container(cfg, resolve=True)
+        assert plain["budget"]["frames"] > 0
+
+
+def test_defaults_are_the_paper_agent():
+    cfg = make()
+    a = cfg.agent
+    assert (a.clip_epsilon, a.clip_value, a.epochs, a.gamma, a.minibatches, a.gae_lambda) == \
+        (0.2, False, 30, 0.999, 8, 0.8)
+    assert a.entropy_coef == pytest.approx(0.00376, rel=1e-3)
+    assert cfg.reward.name == "clamp" and cfg.env.id == "wbc/Gap-v0" and cfg.adr.tolerance_start_m == 0.5
+    paper = OmegaConf.to_container(make(["budget=paper", "env=corridor"]), resolve=True)["budget"]
+    assert (paper["frames"], paper["num_workers"] * paper["sims_per_worker"], paper["steps_per_sim"]) == \
+        (60_000_000, 32, 2048)
+    gap = OmegaConf.to_container(make(["budget=paper"]), resolve=True)["budget"]
+    assert (gap["frames"], gap["num_workers"]) == (30_000_000, 16)
+    assert make(["reward=baseline"]).reward.weights.joint_limit == -20.0
+
+
+def test_schema_rejects_typos_and_types():
+    with pytest.raises(HydraException):
+        make(["reward=nope"])
+    with pytest.raises((HydraException, OmegaConfBaseException), match="budget.frames"):
+        make(["budget.frames=abc"])
+    with pytest.raises((HydraException, OmegaConfBaseException), match="lrr"):
+        make(["agent.lrr=1"])
+
+
+@pytest.mark.parametrize("override,key", [("agent.lr=-1", "agent.lr"), ("adr.tolerance_start_m=-0.1",
+                                                                         "adr.tolerance_start_m"),
+                                          ("budget.steps_per_sim=0", "budget.steps_per_sim"),
+                                          ("adr.tolerance_end_m=0.9", "adr.tolerance_end_m"),
+                                          ("agent.gamma=1.5", "agent.gamma")])
+def test_value_checks_name_the_key(override, key):
+    msg = schema.check(make([override]))
+    assert msg is not None and msg.startswith(key) and "\n" not in msg
+
+
+def test_cli_bad_value_fails_fast_without_traceback(tmp_path):
+    t = time.perf_counter()
+    p = subprocess.run([sys.executable, "-m", "wbc.run", "agent.lr=-1", f"hydra.run.dir={tmp_path}/run"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2
+    assert p.stderr.strip().splitlines()[-1] == "error: agent.lr=-1.0 must be > 0"
+    assert "Traceback" not in p.stderr and time.perf_counter() - t < 30
+    p = subprocess.run([sys.executable, "-m", "wbc.run", "+env.scene.tunnel_width_m=[0.1,0.2]",
+                        f"hydra.run.dir={tmp_path}/run2"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "tunnel_width_m" in p.stderr and "Traceback" not in p.stderr
+    assert not (tmp_path / "run2" / "metrics.csv").exists()
+
+
+def test_cli_help_and_cfg_job():
+    p = subprocess.run([sys.executable, "-m", "wbc.run", "--help"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and "reward: baseline, clamp" in p.stdout
+    p = subprocess.run([sys.executable, "-m", "wbc.run", "--cfg", "job", "reward=baseline"], capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 0 and "joint_limit: -20.0" in p.stdout

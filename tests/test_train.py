@@ -1,0 +1,98 @@
+"""End-to-end smoke runs through the real CLI (`python -m wbc.run`)."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+SMOKE = ["budget=smoke", "progress=false"]
+
+
+def run(tmp: Path, *overrides, timeout=300):
+    p = subprocess.run([sys.executable, "-m", "wbc.run", *SMOKE, *overrides, f"hydra.run.dir={tmp}"],
+                       capture_output=True, text=True, timeout=timeout)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return p
+
+
+def rows(run_dir: Path):
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("env", ["gap", "gap_test", "corridor"])
+@pytest.mark.parametrize("reward", ["clamp", "baseline"])
+def test_smoke_run_writes_everything(tmp_path, env, reward):
+    d = tmp_path / "run"
+    run(d, f"env={env}", f"reward={reward}", "budget.frames=1024")
+    r = rows(d)
+    assert [int(x["iteration"]) for x in r] == [1, 2] and int(r[-1]["frames"]) == 1024
+    for col in ("frames", "adr/tolerance", "train/success_rate", "loss/loss_objective", "train/kl_approx",
+                "time/fps", "episode/termination/collision", "reward/collision"):
+        assert col in r[0]
+    assert ("reward/joint_limit" in r[0]) == (reward == "baseline")
+    assert (d / "checkpoints" / "latest.pt").is_file()
+    assert list((d / "wandb").glob("offline-run-*"))
+    assert (d / ".hydra" / "config.yaml").is_file() and (d / "train.log").is_file()
+    assert (d / "plots" / "training.png").is_file()
+    state = torch.load(d / "checkpoints" / "latest.pt", weights_only=True)
+    assert state["frames"] == 1024 and state["config"]["reward"]["name"] == reward
+
+
+def test_two_workers_use_the_multiprocess_collector(tmp_path):
+    d = tmp_path / "run"
+    run(d, "budget.num_workers=2", "budget.sims_per_worker=2", "budget.frames=1024", "logger=csv",
+        "adr.tolerance_start_m=5.0", "adr.tolerance_end_m=1.0", "adr.steps=4")
+    r = rows(d)
+    assert int(r[-1]["frames"]) == 1024
+    # the ADR tolerance reached the sims in both worker processes: episodes ended under the pushed value
+    for x in r:
+        if x["train/episode_tolerance"]:
+            assert float(x["train/episode_tolerance"]) == pytest.approx(float(x["adr/tolerance"]))
+    assert float(r[-1]["adr/tolerance"]) < 5.0
+
+
+def test_sigkill_then_resume_continues_to_the_same_budget(tmp_path):
+    d = tmp_path / "run"
+    args = [sys.executable, "-m", "wbc.run", *SMOKE, "budget.frames=4096", "logger=csv", "checkpoint_every=2",
+            f"hydra.run.dir={d}"]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    latest = d / "checkpoints" / "latest.pt"
+    deadline = time.time() + 240
+    while time.time() < deadline and not latest.exists():
+        time.sleep(0.2)
+    assert latest.exists()
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = torch.load(latest, weights_only=True)
+    assert before["frames"] < 4096, "the run finished before it could be killed"
+    p = subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", "progress=false"], capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    after = torch.load(latest, weights_only=True)
+    assert after["frames"] == 4096 and after["iteration"] == 8
+    steps = [s["step"] for s in after["optimizer"]["state"].values()]
+    assert all(int(s) == 8 * 2 * 2 for s in steps)  # iterations x epochs x minibatches: the optimiser continued
+    assert len(after["adr"]["buffers"]) == 4
+    r = rows(d)
+    assert [int(x["iteration"]) for x in r] == list(range(1, 9))
+    assert [int(x["frames"]) for x in r] == [512 * k for k in range(1, 9)]
+    assert list((d / ".hydra").glob("resume-*"))  # the original .hydra/config.yaml was not overwritten
+
+
+def test_same_seed_same_metrics(tmp_path):
+    runs = []
+    for k in range(2):
+        d = tmp_path / f"run{k}"
+        run(d, "budget.frames=1024", "logger=csv", "seed=3")
+        runs.append([{c: v for c, v in x.items() if not c.startswith("time/")} for x in rows(d)])
+    assert runs[0] == runs[1]
+    d = tmp_path / "other"
+    run(d, "budget.frames=1024", "logger=csv", "seed=4")
+    assert [{c: v for c, v in x.items() if not c.startswith("time/")} for x in rows(d)] != runs[0]
