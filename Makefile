@@ -5,7 +5,7 @@ TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: help install test test-all run scripted bench clean
+.PHONY: help install test test-all run train scripted bench table1 table2 tables plots clean
 
 help:  ## list targets
 	@grep -E '^[a-z-]+:.*##' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -25,17 +25,50 @@ test: $(STAMP)  ## fast test suite (excludes `slow`)
 test-all: $(STAMP)  ## every test, slow ones included
 	$(PY) -m pytest -q -m ""
 
-run: $(STAMP)  ## main job on a small default: scripted whole-body controller on Gap-env (train and test)
-	$(PY) -m wbc.controllers.scripted --env wbc/Gap-v0 --episodes 20 --tolerance 0.05 --seed 0
-	$(PY) -m wbc.controllers.scripted --env wbc/GapTest-v0 --episodes 20 --tolerance 0.05 --seed 0
+run: $(STAMP)  ## main job on a small default: a smoke-budget PPO run (reward=clamp, env=gap), under 2 minutes
+	$(PY) -m wbc.run reward=clamp env=gap budget=smoke
+
+train: $(STAMP)  ## the laptop-budget run: `make train reward=baseline env=corridor`
+	$(PY) -m wbc.run reward=$(or $(reward),clamp) env=$(or $(env),gap) budget=laptop
 
 scripted: $(STAMP)  ## scripted controller, 100 episodes per env (the issue's solvability figures)
 	$(PY) -m wbc.controllers.scripted --env wbc/Gap-v0 --episodes 100 --tolerance 0.05 --seed 0
 	$(PY) -m wbc.controllers.scripted --env wbc/GapTest-v0 --episodes 100 --tolerance 0.05 --seed 0
 	$(PY) -m wbc.controllers.scripted --env wbc/Corridor-v0 --episodes 100 --tolerance 0.1 --seed 0
 
-bench: $(STAMP)  ## env throughput benchmark (prints a table, writes experiments/bench/env_step.json)
+bench: $(STAMP)  ## env and training throughput benchmarks (print tables, write experiments/bench/*.json)
 	$(PY) experiments/bench/env_step.py
+	$(PY) experiments/bench/train_throughput.py
+
+# ---- paper tables: `make table2 budget=smoke|laptop|paper` (sweep -> evaluation -> tables + figures)
+budget ?= smoke
+EVAL_EPISODES_smoke = 4
+EVAL_EPISODES_laptop = 50
+EVAL_EPISODES_paper = 100
+RESULTS ?= experiments/results
+SWEEP1 = multirun/table1_corridor/$(budget)
+SWEEP2 = multirun/table2_gap/$(budget)
+
+table1: $(STAMP)  ## Table I sweep (Corridor-env, both rewards x 2 seeds), evaluation, table and figures
+	$(PY) -m wbc.run +experiment=table1_corridor budget=$(budget) progress=false
+	$(PY) -m wbc.evaluate policy=scripted eval_env=corridor tolerances=[0.5,0.2,0.1,0.07] \
+		episodes=$(EVAL_EPISODES_$(budget)) out=$(SWEEP1)/scripted/eval-corridor.json
+	$(PY) experiments/tables.py table1 $(SWEEP1) --out $(RESULTS)
+	$(PY) experiments/plots.py $(SWEEP1) --out $(RESULTS) --name table1_$(budget)
+
+table2: $(STAMP)  ## Table II sweep (Gap-env-train, both rewards x 2 seeds), evaluation on train and test, table, figures
+	$(PY) -m wbc.run +experiment=table2_gap budget=$(budget) progress=false
+	$(PY) -m wbc.evaluate policy=scripted eval_env=gap tolerances=[0.05] episodes=$(EVAL_EPISODES_$(budget)) \
+		out=$(SWEEP2)/scripted/eval-gap.json
+	$(PY) -m wbc.evaluate policy=scripted eval_env=gap_test tolerances=[0.05] episodes=$(EVAL_EPISODES_$(budget)) \
+		out=$(SWEEP2)/scripted/eval-gap_test.json
+	$(PY) experiments/tables.py table2 $(SWEEP2) --out $(RESULTS)
+	$(PY) experiments/plots.py $(SWEEP2) --out $(RESULTS) --name table2_$(budget)
+
+tables: table1 table2  ## both tables
+
+plots: $(STAMP)  ## figures from whatever sweeps exist for this budget
+	$(PY) experiments/plots.py $(wildcard $(SWEEP1) $(SWEEP2)) --out $(RESULTS) --name $(budget)
 
 clean:  ## remove the virtual environment and caches
 	rm -rf $(VENV) .pytest_cache *.egg-info

@@ -12,9 +12,14 @@ defaults:
 seed: 0
 device: auto              # learner device: auto (cuda if available) | cpu | cuda; sims always run on the CPU
 run_name: ${env.name}-${reward.name}-s${seed}
-resume: null              # a run directory: continue it from checkpoints/latest.pt to the same budget
+resume: null              # a run directory to continue from checkpoints/latest.pt; auto: this run dir if it has one
 checkpoint_every: 10      # PPO iterations between numbered checkpoints; latest.pt is rewritten every iteration
 progress: true            # tqdm progress bar on stderr
+evaluation:               # after training, latest.pt is evaluated on each env listed here (the experiments set it)
+  envs: []                # e.g. [gap, gap_test]; writes <run_dir>/eval-<env>.json
+  tolerances: [0.5, 0.2, 0.1, 0.07]
+  seed: 100000            # episode k resets with seed + k
+  workers: 2
 torch_threads: 1          # intra-op threads of the learner (and in-process policy); >1 oversubscribes 2 cores
 
 hydra:

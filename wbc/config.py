@@ -94,6 +94,15 @@ class BudgetCfg:
     steps_per_sim: int = 2048
     epochs: Optional[int] = None
     minibatches: Optional[int] = None
+    eval_episodes: int = 100
+
+
+@dataclass
+class EvaluationCfg:
+    envs: List[str] = field(default_factory=list)
+    tolerances: List[float] = field(default_factory=lambda: [0.5, 0.2, 0.1, 0.07])
+    seed: int = 100000
+    workers: int = 2
 
 
 @dataclass
@@ -112,6 +121,7 @@ class Config:
     agent: AgentCfg = MISSING
     budget: BudgetCfg = MISSING
     logger: LoggerCfg = MISSING
+    evaluation: EvaluationCfg = field(default_factory=EvaluationCfg)
     seed: int = 0
     device: str = "auto"
     run_name: str = "run"
@@ -142,7 +152,8 @@ def check(cfg) -> str | None:
     for key in ("agent.lr", "agent.lr_end", "agent.clip_epsilon", "agent.gae_lambda", "agent.adam_eps",
                 "agent.max_grad_norm", "agent.epochs", "agent.minibatches", "budget.frames", "budget.num_workers",
                 "budget.sims_per_worker", "budget.steps_per_sim", "adr.tolerance_start_m", "adr.tolerance_end_m",
-                "adr.steps", "adr.window", "env.timeout_s", "checkpoint_every", "reward.hold_time_s", "torch_threads"):
+                "adr.steps", "adr.window", "env.timeout_s", "checkpoint_every", "reward.hold_time_s", "torch_threads", "budget.eval_episodes",
+                "evaluation.workers"):
         if (msg := _positive(cfg, key)) is not None:
             return msg
     for key in ("agent.gamma", "agent.gae_lambda", "env.prob_new_layout", "env.prob_proceed", "adr.shrink_at",
@@ -168,6 +179,13 @@ def check(cfg) -> str | None:
         return f"device={cfg.device!r} not in (auto, cpu, cuda)"
     if cfg.env.lidar.backend not in ("analytic", "bullet"):
         return f"env.lidar.backend={cfg.env.lidar.backend!r} not in (analytic, bullet)"
+    from wbc.confio import options
+
+    for name in cfg.evaluation.envs:
+        if name not in options("env"):
+            return f"evaluation.envs: unknown env {name!r} (known: {', '.join(options('env'))})"
+    if any(t <= 0 for t in cfg.evaluation.tolerances):
+        return f"evaluation.tolerances={list(cfg.evaluation.tolerances)} must be positive"
     batch = cfg.budget.num_workers * cfg.budget.sims_per_worker * cfg.budget.steps_per_sim
     minibatches = cfg.budget.minibatches or cfg.agent.minibatches
     if batch % minibatches:

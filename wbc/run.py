@@ -34,6 +34,16 @@ def _fail(msg: str) -> None:
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> dict | None:
     resume = cfg.get("resume")
+    if resume == "auto":
+        # continue this run directory if it holds a checkpoint (a requeued or re-launched sweep job), else start
+        here = Path(HydraConfig.get().runtime.output_dir)
+        if (here / "checkpoints" / "latest.pt").is_file():
+            stored = OmegaConf.to_container(cfg, resolve=True)
+            cfg = OmegaConf.merge(OmegaConf.structured(schema.Config), stored)
+            cfg.resume = str(here)
+            return _start(cfg, here, warn_ignored=False)
+        cfg.resume = None
+        resume = None
     if resume:
         run_dir = Path(resume)
         stored = run_dir / ".hydra" / "config.yaml"
@@ -43,10 +53,14 @@ def main(cfg: DictConfig) -> dict | None:
         cfg.resume = str(run_dir)
     else:
         run_dir = Path(HydraConfig.get().runtime.output_dir)
+    return _start(cfg, run_dir, warn_ignored=bool(resume))
+
+
+def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
     problem = schema.check(cfg)
     if problem:
         _fail(problem)
-    if resume:
+    if warn_ignored:
         ignored = [o for o in HydraConfig.get().overrides.task if not o.startswith(("resume=", "hydra."))]
         if ignored:
             print(f"warning: resuming with the stored config; ignored overrides: {' '.join(ignored)}",
@@ -69,7 +83,7 @@ def main(cfg: DictConfig) -> dict | None:
 def _route_resume(argv: list[str]) -> list[str]:
     """Send Hydra's own output of a resuming invocation into the resumed run's directory."""
     resume = next((a.split("=", 1)[1] for a in argv if a.startswith("resume=")), None)
-    if resume and resume not in ("null", "None") and not any(a.startswith("hydra.run.dir=") for a in argv):
+    if resume and resume not in ("null", "None", "auto") and not any(a.startswith("hydra.run.dir=") for a in argv):
         argv = argv + [f"hydra.run.dir={resume}", f"hydra.output_subdir=.hydra/resume-{time.strftime('%Y%m%d-%H%M%S')}"]
     return argv
 

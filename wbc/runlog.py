@@ -27,17 +27,17 @@ def load_checkpoint(path: Path) -> dict:
 
 
 class MetricsCSV:
-    """One row per PPO iteration. The header is fixed by the first row; resuming keeps the rows up to the
-    checkpoint's iteration (later rows belong to work the checkpoint does not hold) and appends after them."""
+    """A CSV written row by row. The header is fixed by the first row; resuming keeps the rows whose `key` column is
+    at most the checkpoint's value (later rows belong to work the checkpoint does not hold) and appends after them."""
 
-    def __init__(self, path: Path, resume_iteration: int | None = None) -> None:
+    def __init__(self, path: Path, resume_iteration: int | None = None, key: str = "iteration") -> None:
         self.path = path
         self.fields: list[str] | None = None
         if resume_iteration is not None and path.exists():
             with open(path, newline="") as f:
                 reader = csv.DictReader(f)
                 self.fields = list(reader.fieldnames or [])
-                rows = [r for r in reader if int(float(r["iteration"])) <= resume_iteration]
+                rows = [r for r in reader if int(float(r[key])) <= resume_iteration]
             tmp = path.with_name(path.name + ".tmp")
             with open(tmp, "w", newline="") as f:
                 w = csv.DictWriter(f, fieldnames=self.fields)

@@ -81,6 +81,21 @@ def _push_tolerance(collector, tolerance: float, num_workers: int) -> None:
         collector.map_fn("env.set_tolerance", list_of_args=[(tolerance,)] * num_workers)
 
 
+def _episode_rows(batch: TensorDict, frames_before: int) -> list[dict]:
+    """One row per finished episode: the global frame it ended at (frames_before + its index in the batch's time
+    order), return, length, success, termination and tolerance; for Fig. 6 (return against termination step)."""
+    batch = batch.reshape(-1, batch.shape[-1])
+    done = batch["next", "done"].squeeze(-1)
+    n_sims = done.shape[0]
+    out = []
+    for sim, t in torch.nonzero(done).tolist():
+        ep = batch["next", "episode"][sim, t]
+        out.append({"frame": frames_before + t * n_sims + sim + 1, "sim": sim, "return": float(ep["return"]),
+                    "length": int(ep["length"]), "success": int(ep["success"]),
+                    "termination": TERMINATIONS[int(ep["termination"])], "tolerance": float(ep["tolerance"])})
+    return sorted(out, key=lambda r: r["frame"])
+
+
 def _episode_metrics(batch: TensorDict, term_names: list[str]) -> tuple[dict, list[tuple[int, bool]]]:
     """Statistics of the episodes that ended in this batch, and (sim index, success) for the ADR.
 
@@ -164,6 +179,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
         frames, iteration, wandb_id = int(state["frames"]), int(state["iteration"]), state.get("wandb_id")
         log.info("resumed from %s at iteration %d, %d frames", latest, iteration, frames)
     metrics_csv = MetricsCSV(run_dir / "metrics.csv", resume_iteration=iteration if cfg.get("resume") else None)
+    episodes_csv = MetricsCSV(run_dir / "episodes.csv", resume_iteration=frames if cfg.get("resume") else None,
+                              key="frame")
     lg = cfg["logger"]
     wandb_run = None
     if lg["wandb"]:
@@ -175,6 +192,9 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     remaining = total_frames - frames
     if remaining <= 0:
         log.info("nothing left to train: %d of %d frames done", frames, total_frames)
+        if wandb_run is not None:
+            wandb_run.finish()
+        _evaluate_after_training(cfg, run_dir, skip_existing=True)
         return {}
     # A resumed run draws fresh episodes: its sims are re-seeded from the iteration it resumes at.
     collector = _collector(cfg, policy, frames_per_batch, math.ceil(remaining / frames_per_batch) * frames_per_batch,
@@ -239,6 +259,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
                    **{f"episode/termination/{r}": None for r in TERMINATIONS},
                    **{f"reward/{t}": None for t in term_names}}
             row.update(episode_stats)
+            for ep_row in _episode_rows(batch.cpu(), frames - batch.numel()):
+                episodes_csv.write(ep_row)
             metrics_csv.write(row)
             if wandb_run is not None:
                 wandb_run.log(row, step=iteration)
@@ -267,4 +289,26 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     from wbc.plots import training_curves
 
     training_curves(run_dir / "metrics.csv", run_dir / "plots")
+    _evaluate_after_training(cfg, run_dir)
     return row
+
+
+def _evaluate_after_training(cfg: dict, run_dir: Path, skip_existing: bool = False) -> None:
+    """eval-<env>.json for each env in `evaluation.envs` (the training env keeps its own overrides)."""
+    from wbc.confio import load_option
+    from wbc.evaluation import checkpoint_meta, write_eval
+
+    ev = cfg.get("evaluation", {})
+    latest = run_dir / "checkpoints" / "latest.pt"
+    for name in ev.get("envs", []):
+        if skip_existing and (run_dir / f"eval-{name}.json").is_file():
+            continue
+        env_cfg = cfg["env"] if name == cfg["env"]["name"] else load_option("env", name)
+        state = load_checkpoint(latest)
+        log.info("evaluating %s on %s at %s", latest, name, ev["tolerances"])
+        payload = write_eval(run_dir / f"eval-{name}.json", policy="learned", env_cfg=env_cfg,
+                             reward_cfg=cfg["reward"], tolerances=list(ev["tolerances"]),
+                             episodes=cfg["budget"]["eval_episodes"], seed=ev["seed"], workers=ev["workers"],
+                             checkpoint=str(latest), meta=checkpoint_meta(state, run_dir, latest))
+        for mode, per_tol in payload["results"].items():
+            log.info("eval %s %s: %s", name, mode, {t: s["success_rate"] for t, s in per_tol.items()})

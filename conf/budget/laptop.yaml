@@ -9,3 +9,4 @@ sims_per_worker: 8
 steps_per_sim: 128
 epochs: 4
 minibatches: 4
+eval_episodes: 50          # per tolerance and env in the after-training evaluation

@@ -7,3 +7,4 @@ sims_per_worker: 1
 steps_per_sim: 2048
 epochs: null
 minibatches: null
+eval_episodes: 100          # per tolerance and env in the after-training evaluation

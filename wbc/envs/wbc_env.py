@@ -295,12 +295,16 @@ class WBCEnv(gym.Env):
 
     # ------------------------------------------------------------------ rendering
     def render(self):
+        """A view from above and behind the base, centred between base and goal, so that the arm is visible
+        inside a tunnel or a shelf."""
         if self.render_mode != "rgb_array":
             return None
         x, y, yaw = self.robot.pose
+        gx, gy = self.scene.goal[:2]
         w, h = self.render_size
-        return self.world.render((x, y, 0.8), w, h, distance_m=4.0, yaw_deg=math.degrees(yaw) - 90.0 + 30.0,
-                                 pitch_deg=-45.0)
+        target = ((x + gx) / 2, (y + gy) / 2, 0.9)
+        dist = max(2.5, 0.9 * math.hypot(gx - x, gy - y) + 1.5)
+        return self.world.render(target, w, h, distance_m=dist, yaw_deg=math.degrees(yaw) - 90.0, pitch_deg=-72.0)
 
     def close(self) -> None:
         if getattr(self, "world", None) is not None:

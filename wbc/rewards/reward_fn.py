@@ -2,49 +2,21 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
-
+from wbc.confio import deep_update, load_option
 from wbc.rewards.terms import HOLD_TERMS, TERMS, StepContext
 
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 PRESET_KEYS = ("name", "joint_limit_mode", "clamp_mode", "clamp_eps_rad", "hold_time_s", "hold_distance_shape",
                "safety_threshold_m", "weights")
-
-
-def _load_yaml(path: Path) -> dict:
-    with open(path) as f:
-        data = yaml.safe_load(f) or {}
-    merged: dict = {}
-    for entry in data.pop("defaults", []):
-        if entry == "_self_":
-            continue
-        _deep_update(merged, _load_yaml(path.with_name(f"{entry}.yaml")))
-    _deep_update(merged, data)
-    return merged
-
-
-def _deep_update(dst: dict, src: Mapping) -> dict:
-    for k, v in src.items():
-        if isinstance(v, Mapping) and isinstance(dst.get(k), dict):
-            _deep_update(dst[k], v)
-        else:
-            dst[k] = v
-    return dst
 
 
 def load_preset(reward: str | Mapping[str, Any]) -> dict:
     """The reward variant `conf/reward/<name>.yaml` (or an already composed mapping), validated."""
     if isinstance(reward, str):
-        path = CONF_DIR / "reward" / f"{reward}.yaml"
-        if not path.is_file():
-            known = sorted(p.stem for p in (CONF_DIR / "reward").glob("*.yaml"))
-            raise ValueError(f"reward: unknown variant {reward!r} (known: {', '.join(known)})")
-        preset = _load_yaml(path)
+        preset = load_option("reward", reward)
     else:
-        preset = _deep_update({}, dict(reward))
+        preset = deep_update({}, dict(reward))
     unknown = set(preset) - set(PRESET_KEYS)
     if unknown:
         raise ValueError(f"reward: unknown key(s) {sorted(unknown)}")

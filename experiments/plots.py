@@ -1,0 +1,144 @@
+"""Figures from finished runs: the paper's Fig. 6 and success rate against tolerance (Table I).
+
+    python experiments/plots.py <run_or_sweep_dir> [more dirs ...] [--out experiments/results] [--name tag]
+
+- fig6_left_<name>.png: ADR tolerance against training frames, both rewards, every seed.
+- fig6_right_<name>.png: episode return against the frame the episode ended at, running mean with factor 0.95
+  (from each run's episodes.csv; runs without one fall back to per-iteration mean returns from metrics.csv).
+- success_vs_tolerance_<name>.png: success rate against tolerance from eval-corridor.json (Table I), if present.
+A directory counts as a run if it has metrics.csv; otherwise its sub-directories are searched.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import yaml  # noqa: E402
+
+COLOURS = {"baseline": "tab:blue", "clamp": "tab:red"}
+
+
+def find_runs(paths: list[Path]) -> list[Path]:
+    runs = []
+    for p in paths:
+        if (p / "metrics.csv").is_file():
+            runs.append(p)
+        elif p.is_dir():
+            runs += sorted(d.parent for d in p.rglob("metrics.csv"))
+    return runs
+
+
+def _read(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _label(run: Path) -> tuple[str, str]:
+    cfg_path = run / ".hydra" / "config.yaml"
+    if cfg_path.is_file():
+        cfg = yaml.safe_load(cfg_path.read_text())
+        return cfg["reward"]["name"], f"s{cfg['seed']}"
+    return run.name, ""
+
+
+def running_mean(values: list[float], factor: float = 0.95) -> list[float]:
+    out, m = [], None
+    for v in values:
+        m = v if m is None else factor * m + (1 - factor) * v
+        out.append(m)
+    return out
+
+
+def fig6(runs: list[Path], out: Path, name: str) -> list[Path]:
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for run in runs:
+        reward, seed = _label(run)
+        rows = _read(run / "metrics.csv")
+        ax.plot([float(r["frames"]) for r in rows], [float(r["adr/tolerance"]) for r in rows],
+                color=COLOURS.get(reward), label=f"{reward} {seed}", alpha=0.8)
+    ax.set_xlabel("training frames")
+    ax.set_ylabel("ADR goal tolerance (m)")
+    ax.set_title("Fig. 6 (left): tolerance adaptation")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    left = out / f"fig6_left_{name}.png"
+    fig.savefig(left, dpi=120)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for run in runs:
+        reward, seed = _label(run)
+        if (run / "episodes.csv").is_file():
+            rows = _read(run / "episodes.csv")
+            x = [float(r["frame"]) for r in rows]
+            y = running_mean([float(r["return"]) for r in rows])
+        else:
+            rows = [r for r in _read(run / "metrics.csv") if r.get("train/episode_return")]
+            x = [float(r["frames"]) for r in rows]
+            y = running_mean([float(r["train/episode_return"]) for r in rows])
+        ax.plot(x, y, color=COLOURS.get(reward), label=f"{reward} {seed}", alpha=0.8)
+    ax.set_xlabel("episode termination step (frames)")
+    ax.set_ylabel("episode return (running mean, 0.95)")
+    ax.set_title("Fig. 6 (right): training return")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    right = out / f"fig6_right_{name}.png"
+    fig.savefig(right, dpi=120)
+    plt.close(fig)
+    return [left, right]
+
+
+def success_vs_tolerance(runs: list[Path], out: Path, name: str) -> Path | None:
+    series: dict[str, list[tuple[float, float]]] = {}
+    for run in runs:
+        f = run / "eval-corridor.json"
+        if not f.is_file():
+            continue
+        e = json.loads(f.read_text())
+        reward, seed = _label(run)
+        for tol, s in e["results"]["sampled"].items():
+            series.setdefault(f"{reward} {seed}", []).append((float(tol), s["success_rate"]))
+    if not series:
+        return None
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, pts in sorted(series.items()):
+        pts.sort()
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", color=COLOURS.get(label.split()[0]), label=label)
+    ax.set_xscale("log")
+    ax.set_xlabel("goal tolerance (m)")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title("Corridor-env: success against tolerance")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out / f"success_vs_tolerance_{name}.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("paths", type=Path, nargs="+")
+    ap.add_argument("--out", type=Path, default=Path("experiments/results"))
+    ap.add_argument("--name", default="runs")
+    args = ap.parse_args()
+    runs = find_runs(args.paths)
+    if not runs:
+        ap.error(f"no run (a directory with metrics.csv) under {', '.join(map(str, args.paths))}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    written = fig6(runs, args.out, args.name)
+    extra = success_vs_tolerance(runs, args.out, args.name)
+    for p in written + ([extra] if extra else []):
+        print(f"wrote {p}")
+
+
+if __name__ == "__main__":
+    main()

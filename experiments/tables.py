@@ -1,0 +1,158 @@
+"""Finished sweep directories -> the paper's Table I / Table II as Markdown and CSV.
+
+    python experiments/tables.py table1 multirun/table1_corridor/<budget> [--out experiments/results]
+    python experiments/tables.py table2 multirun/table2_gap/<budget>      [--out experiments/results]
+
+Each run directory of a sweep holds .hydra/config.yaml (reward, seed, budget) and eval-<env>.json (from training's
+after-training evaluation or `python -m wbc.evaluate`); `<sweep>/scripted/eval-<env>.json` holds the scripted
+controller. Rows: one per method (learned policies with sampled actions, the primary figure as in the reference
+code, and greedy actions), the scripted controller and the paper's published numbers. A cell is the mean success
+rate over seeds with its spread (sample std; min-max in the CSV). Runs without an eval file are listed as missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import statistics
+from pathlib import Path
+
+import yaml
+
+PAPER = {  # seed paper, Tables I and II (SPEC §8.1, §8.2); None = "fail"
+    "table1": {"baseline": {"0.5": 0.72, "0.2": 0.65, "0.1": 0.40, "0.07": 0.0},
+               "clamp": {"0.5": 0.73, "0.2": 0.73, "0.1": 0.63, "0.07": 0.24}},
+    "table2": {"baseline": {"gap": None, "gap_test": None}, "clamp": {"gap": 0.81, "gap_test": 0.76}},
+}
+PAPER_BUDGET = {"table1": "60M frames, 32 workers", "table2": "30M frames, 16 workers"}
+
+
+def load_runs(sweep: Path) -> tuple[list[dict], list[str]]:
+    runs, missing = [], []
+    for d in sorted(p for p in sweep.iterdir() if p.is_dir() and not p.name.startswith(".") and p.name != "scripted"):
+        cfg_path = d / ".hydra" / "config.yaml"
+        if not cfg_path.is_file():
+            missing.append(f"{d.name}: no .hydra/config.yaml")
+            continue
+        cfg = yaml.safe_load(cfg_path.read_text())
+        evals = {}
+        for f in sorted(d.glob("eval-*.json")):
+            e = json.loads(f.read_text())
+            evals[e["env"]] = e
+        if not evals:
+            missing.append(f"{d.name}: no eval-*.json (unfinished or failed)")
+            continue
+        runs.append({"dir": d.name, "reward": cfg["reward"]["name"], "seed": cfg["seed"],
+                     "budget": cfg["budget"]["name"], "frames": max(e.get("frames", 0) for e in evals.values()),
+                     "target_frames": cfg["budget"]["frames"], "evals": evals})
+    return runs, missing
+
+
+def _cells(kind: str, evals_by_seed: list[dict], mode: str, columns: list[tuple[str, str]]) -> list[list[float]]:
+    """Success rates per column (env, tolerance) over seeds."""
+    out = []
+    for env, tol in columns:
+        vals = []
+        for evals in evals_by_seed:
+            r = evals.get(env, {}).get("results", {}).get(mode, {}).get(tol)
+            if r is not None:
+                vals.append(r["success_rate"])
+        out.append(vals)
+    return out
+
+
+def _fmt(vals: list[float]) -> str:
+    if not vals:
+        return "–"
+    m = statistics.mean(vals)
+    sd = statistics.stdev(vals) if len(vals) > 1 else 0.0
+    return f"{100 * m:.0f}% ± {100 * sd:.0f}" if len(vals) > 1 else f"{100 * m:.0f}%"
+
+
+def build(kind: str, sweep: Path) -> tuple[str, list[dict], dict]:
+    runs, missing = load_runs(sweep)
+    if kind == "table1":
+        tols = sorted({t for r in runs for e in r["evals"].values() for t in e["tolerances"]}, reverse=True) \
+            or [0.5, 0.2, 0.1, 0.07]
+        columns = [("corridor", f"{t:g}") for t in tols]
+        headers = [f"{t:g} m" for t in tols]
+    else:
+        tol = min((t for r in runs for e in r["evals"].values() for t in e["tolerances"]), default=0.05)
+        columns = [("gap", f"{tol:g}"), ("gap_test", f"{tol:g}")]
+        headers = [f"Gap-env-train ({tol:g} m)", f"Gap-env-test ({tol:g} m)"]
+    rows_md, rows_csv = [], []
+    for reward in ("baseline", "clamp"):
+        mine = [r for r in runs if r["reward"] == reward]
+        for mode, label in (("sampled", reward), ("greedy", f"{reward} (greedy)")):
+            cells = _cells(kind, [r["evals"] for r in mine], mode, columns)
+            seeds = sorted(r["seed"] for r in mine)
+            rows_md.append([label] + [_fmt(v) for v in cells] + [str(len(seeds))])
+            for (env, tol), v in zip(columns, cells):
+                rows_csv.append({"method": label, "env": env, "tolerance_m": tol, "n_seeds": len(v),
+                                 "mean": statistics.mean(v) if v else "", "std": statistics.stdev(v) if len(v) > 1
+                                 else "", "min": min(v) if v else "", "max": max(v) if v else "",
+                                 "seeds": " ".join(map(str, seeds))})
+    scripted = {}
+    for f in sorted((sweep / "scripted").glob("eval-*.json")) if (sweep / "scripted").is_dir() else []:
+        e = json.loads(f.read_text())
+        scripted[e["env"]] = e
+    if scripted:
+        cells = _cells(kind, [scripted], "scripted", columns)
+        rows_md.append(["scripted"] + [_fmt(v) for v in cells] + ["–"])
+        for (env, tol), v in zip(columns, cells):
+            rows_csv.append({"method": "scripted", "env": env, "tolerance_m": tol, "n_seeds": "", "mean": v[0] if v
+                             else "", "std": "", "min": "", "max": "", "seeds": ""})
+    else:
+        missing.append("scripted: no scripted/eval-*.json")
+    for reward in ("baseline", "clamp"):
+        ref = PAPER[kind][reward]
+        keys = [t for _, t in columns] if kind == "table1" else ["gap", "gap_test"]
+        vals = [ref.get(k, "") for k in keys]
+        rows_md.append([f"paper ({reward})"] + ["fail" if v is None else (f"{100 * v:.0f}%" if v != "" else "–")
+                                                  for v in vals] + ["–"])
+        for (env, tol), v in zip(columns, vals):
+            rows_csv.append({"method": f"paper ({reward})", "env": env, "tolerance_m": tol, "n_seeds": "",
+                             "mean": "fail" if v is None else v, "std": "", "min": "", "max": "", "seeds": ""})
+    budgets = sorted({r["budget"] for r in runs}) or ["?"]
+    frames = sorted({r["frames"] for r in runs})
+    n_seeds = max((len([r for r in runs if r["reward"] == w]) for w in ("baseline", "clamp")), default=0)
+    eps = sorted({e["episodes"] for r in runs for e in r["evals"].values()})
+    title = "Table I: success rate in Corridor-env against goal tolerance" if kind == "table1" else \
+        "Table II: success rate in Gap-env"
+    caption = (f"{title}. Budget: {', '.join(budgets)}; frames per run: {', '.join(f'{f:,}' for f in frames) or '–'}; "
+               f"seeds: {n_seeds}; evaluation episodes per cell and seed: {', '.join(map(str, eps)) or '–'}; "
+               f"mean ± sample std over seeds, sampled actions (greedy rows: argmax). Paper rows: "
+               f"{PAPER_BUDGET[kind]}, 100 episodes, as published.")
+    md = [f"**{caption}**", "", "| method | " + " | ".join(headers) + " | seeds |",
+          "|---|" + "---|" * (len(headers) + 1)]
+    md += ["| " + " | ".join(r) + " |" for r in rows_md]
+    if missing:
+        md += ["", "Missing or failed runs:"] + [f"- {m}" for m in missing]
+    info = {"budgets": budgets, "frames": frames, "seeds": n_seeds, "missing": missing}
+    return "\n".join(md) + "\n", rows_csv, info
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("kind", choices=["table1", "table2"])
+    ap.add_argument("sweep", type=Path)
+    ap.add_argument("--out", type=Path, default=Path("experiments/results"))
+    args = ap.parse_args()
+    if not args.sweep.is_dir():
+        ap.error(f"sweep directory {args.sweep} does not exist")
+    md, rows, info = build(args.kind, args.sweep)
+    budget = "-".join(info["budgets"])
+    args.out.mkdir(parents=True, exist_ok=True)
+    md_path = args.out / f"{args.kind}_{budget}.md"
+    md_path.write_text(md)
+    with open(args.out / f"{args.kind}_{budget}.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    print(md)
+    print(f"wrote {md_path} and {md_path.with_suffix('.csv')}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,84 @@
+"""`python -m wbc.evaluate run=<run_dir> ...`: success rates at fixed tolerances -> eval JSON (see conf/evaluate.yaml).
+
+Writes {"results": {"sampled"|"greedy"|"scripted": {"<tolerance>": summary}}, ...} where a summary has the success
+rate with its 95 % Wilson interval, the termination histogram, the mean final EE-goal distance of unsuccessful
+episodes, the mean episode time and return.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig
+
+from wbc.confio import load_option
+
+
+def _fail(msg: str) -> None:
+    print(f"error: {msg}", file=sys.stderr)
+    sys.exit(2)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")
+def main(cfg: DictConfig) -> dict:
+    tolerances = [cfg.tolerance_m] if cfg.tolerance_m is not None else list(cfg.tolerances)
+    if not tolerances or any(not (isinstance(t, (int, float)) and t > 0) for t in tolerances):
+        _fail(f"tolerances={tolerances} must be positive numbers")
+    if cfg.episodes < 1 or cfg.workers < 1:
+        _fail(f"episodes={cfg.episodes} and workers={cfg.workers} must be >= 1")
+    if cfg.policy not in ("learned", "scripted"):
+        _fail(f"policy={cfg.policy!r} not in (learned, scripted)")
+    checkpoint, meta = None, {}
+    if cfg.policy == "learned":
+        if cfg.run is None:
+            _fail("run=<run_dir> is required for policy=learned")
+        run = Path(cfg.run)
+        name = str(cfg.checkpoint)
+        ck = Path(name) if name.endswith(".pt") and Path(name).is_file() else \
+            run / "checkpoints" / (name if name.endswith(".pt") else f"{name}.pt")
+        if not ck.is_file():
+            _fail(f"checkpoint={cfg.checkpoint}: {ck} does not exist")
+        import torch
+
+        from wbc.evaluation import checkpoint_meta
+
+        state = torch.load(ck, map_location="cpu", weights_only=True)
+        meta = checkpoint_meta(state, run, ck)
+        checkpoint = str(ck)
+        reward_cfg = state["config"]["reward"]
+        env_cfg = state["config"]["env"] if cfg.eval_env is None else load_option("env", cfg.eval_env)
+    else:
+        if cfg.eval_env is None:
+            _fail("eval_env=<corridor|gap|gap_test> is required for policy=scripted")
+        env_cfg = load_option("env", cfg.eval_env)
+        reward_cfg = load_option("reward", "clamp")
+        run = None
+    from wbc.envs.registration import ENV_IDS
+    from wbc.envs.wbc_env import WBCEnv
+    from wbc.evaluation import eval_env_kwargs, write_eval
+
+    try:
+        WBCEnv.check_kwargs(**{**ENV_IDS[env_cfg["id"]], **eval_env_kwargs(env_cfg, reward_cfg)})
+    except (ValueError, KeyError) as e:
+        _fail(str(e))
+    if cfg.out is not None:
+        out = Path(cfg.out)
+    else:
+        base = run if run is not None else Path("outputs") / "scripted"
+        suffix = ("" if cfg.eval_env is None else f"-{env_cfg['name']}") + \
+            (f"-tol{cfg.tolerance_m:g}" if cfg.tolerance_m is not None else "")
+        out = base / f"eval{suffix}.json"
+    payload = write_eval(out, policy=cfg.policy, env_cfg=env_cfg, reward_cfg=reward_cfg, tolerances=tolerances,
+                         episodes=cfg.episodes, seed=cfg.seed, workers=cfg.workers, checkpoint=checkpoint, meta=meta,
+                         video=cfg.video, video_episodes=cfg.video_episodes)
+    for mode, per_tol in payload["results"].items():
+        line = ", ".join(f"{tol}: {s['success_rate']:.2f}" for tol, s in per_tol.items())
+        print(f"{mode:9s} success {line}")
+    print(f"wrote {out}")
+    return payload
+
+
+if __name__ == "__main__":
+    main()

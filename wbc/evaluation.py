@@ -1,0 +1,237 @@
+"""Policy evaluation at fixed goal tolerances (ADR off), fresh episodes with fixed seeds, in parallel workers.
+
+Pure Python (no Hydra): `wbc.evaluate` is the command-line front end. Each worker steps several envs together and
+evaluates the policy once per step for all of them; episode k always uses reset seed `seed + k`, so every policy
+(learned sampled, learned greedy, scripted) meets the same layouts.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from wbc.envs.wbc_env import TERMINATIONS
+
+Z95 = 1.959963984540054
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """95 % Wilson score interval of a binomial proportion."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+@dataclass
+class EpisodeResult:
+    seed: int
+    termination: str
+    success: bool
+    final_goal_dist_m: float
+    steps: int
+    ret: float
+
+
+@dataclass
+class EvalJob:
+    """One worker's share: these episode seeds at this tolerance with this policy."""
+
+    env_id: str
+    env_kwargs: dict
+    tolerance_m: float
+    seeds: list[int]
+    policy: str  # sampled | greedy | scripted
+    checkpoint: str | None = None
+    parallel_envs: int = 8
+    torch_seed: int = 0
+    video_dir: str | None = None
+    video_episodes: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+def _load_policy(checkpoint: str, sim):
+    import torch
+
+    from wbc.agent.models import make_actor_critic
+
+    state = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    ac = make_actor_critic(sim.obs_norm_low, sim.obs_norm_high, n_dims=len(sim.action_space.nvec),
+                           n_bins=int(sim.action_space.nvec[0]))
+    ac.module.load_state_dict(state["model"])
+    ac.module.eval()
+    return ac
+
+
+def _logits_fn(ac):
+    """obs [N, 412] -> logits [N, dims, bins], straight through the nn modules (no TensorDict per step)."""
+    trunk = ac.module.module[0].module  # the shared trunk
+    policy_head = ac.module.get_policy_head()[0].module
+
+    def f(obs):
+        return policy_head(trunk(obs))
+
+    return f
+
+
+def run_job(job: EvalJob) -> list[EpisodeResult]:
+    """Evaluate `job.seeds` episodes; several envs step together, one policy call per step."""
+    import torch
+
+    torch.set_num_threads(1)
+    torch.manual_seed(job.torch_seed)
+    n_par = max(1, min(job.parallel_envs, len(job.seeds)))
+    render = job.video_dir is not None and job.video_episodes > 0
+    envs = [gym.make(job.env_id, disable_env_checker=True, tolerance_m=job.tolerance_m,
+                     render_mode="rgb_array" if render and i == 0 else None, **job.env_kwargs).unwrapped
+            for i in range(n_par)]
+    ctrls, logits_fn = None, None
+    if job.policy == "scripted":
+        from wbc.controllers.scripted import make_controller
+
+        ctrls = [make_controller(e) for e in envs]
+    else:
+        logits_fn = _logits_fn(_load_policy(job.checkpoint, envs[0]))
+    queue = list(job.seeds)
+    active: list[dict | None] = [None] * n_par
+    obs = np.zeros((n_par,) + envs[0].observation_space.shape, dtype=np.float32)
+    results: list[EpisodeResult] = []
+    frames: list[np.ndarray] = []
+    videos_done = 0
+
+    def start(i: int) -> None:
+        seed = queue.pop(0)
+        o, _ = envs[i].reset(seed=seed)
+        obs[i] = o
+        if ctrls is not None:
+            ctrls[i].reset()
+        active[i] = {"seed": seed, "ret": 0.0, "steps": 0}
+
+    for i in range(n_par):
+        if queue:
+            start(i)
+    while any(a is not None for a in active):
+        idx = [i for i, a in enumerate(active) if a is not None]
+        if ctrls is not None:
+            actions = {i: ctrls[i].act(obs[i]) for i in idx}
+        else:
+            with torch.no_grad():
+                logits = logits_fn(torch.from_numpy(obs[idx]))
+                if job.policy == "greedy":
+                    acts = logits.argmax(-1)
+                else:
+                    acts = torch.distributions.Categorical(logits=logits).sample()
+            actions = dict(zip(idx, acts.numpy()))
+        for i in idx:
+            o, r, te, tr, info = envs[i].step(actions[i])
+            obs[i] = o
+            a = active[i]
+            a["ret"] += r
+            a["steps"] += 1
+            if render and i == 0 and videos_done < job.video_episodes and a["steps"] % 4 == 1:
+                frames.append(envs[0].render())
+            if te or tr:
+                results.append(EpisodeResult(a["seed"], info["termination"], bool(info["is_success"]),
+                                             float(info["goal_dist_m"]), a["steps"], float(a["ret"])))
+                if render and i == 0 and videos_done < job.video_episodes:
+                    videos_done += 1
+                active[i] = None
+                if queue:
+                    start(i)
+    if render and frames:
+        import imageio
+
+        path = Path(job.video_dir) / f"{job.policy}_tol{job.tolerance_m:g}.gif"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        imageio.mimsave(path, frames, duration=0.16, loop=0)
+    for e in envs:
+        e.close()
+    if ctrls is not None:
+        for c in ctrls:
+            c.close()
+    return results
+
+
+def summarise(results: list[EpisodeResult], dt_s: float) -> dict[str, Any]:
+    n = len(results)
+    k = sum(r.success for r in results)
+    failed = [r.final_goal_dist_m for r in results if not r.success]
+    lo, hi = wilson_interval(k, n)
+    return {"episodes": n, "successes": k, "success_rate": k / n if n else None, "wilson95": [lo, hi],
+            "terminations": {t: sum(r.termination == t for r in results) for t in TERMINATIONS},
+            "mean_final_goal_dist_unsuccessful_m": float(np.mean(failed)) if failed else None,
+            "mean_episode_time_s": float(np.mean([r.steps for r in results]) * dt_s) if n else None,
+            "mean_return": float(np.mean([r.ret for r in results])) if n else None}
+
+
+def evaluate(env_id: str, env_kwargs: dict, tolerances: list[float], episodes: int, seed: int, policies: list[str],
+             checkpoint: str | None, workers: int, dt_s: float = 0.04, video_dir: str | None = None,
+             video_episodes: int = 0) -> dict:
+    """{policy: {tolerance: summary}} over `episodes` fresh episodes per tolerance (seeds seed .. seed+episodes-1)."""
+    jobs, keys = [], []
+    seeds = list(range(seed, seed + episodes))
+    for policy in policies:
+        for tol in tolerances:
+            shares = [seeds[w::workers] for w in range(workers) if seeds[w::workers]]
+            for w, share in enumerate(shares):
+                jobs.append(EvalJob(env_id, env_kwargs, float(tol), share, policy, checkpoint,
+                                    torch_seed=seed + 7919 * w, video_dir=video_dir if w == 0 else None,
+                                    video_episodes=video_episodes if w == 0 else 0))
+                keys.append((policy, float(tol)))
+    if workers > 1:
+        with mp.get_context("spawn").Pool(workers) as pool:
+            outputs = pool.map(run_job, jobs)
+    else:
+        outputs = [run_job(j) for j in jobs]
+    grouped: dict[tuple[str, float], list[EpisodeResult]] = {}
+    for key, out in zip(keys, outputs):
+        grouped.setdefault(key, []).extend(out)
+    return {policy: {f"{tol:g}": summarise(sorted(grouped[(policy, tol)], key=lambda r: r.seed), dt_s)
+                     for tol in map(float, tolerances)} for policy in policies}
+
+
+def eval_env_kwargs(env_cfg: dict, reward_cfg: dict) -> dict:
+    """Env kwargs for evaluation: as in training, but no continuous mode (fresh episodes, SPEC §9 item 11)."""
+    return {"reward": reward_cfg, "timeout_s": env_cfg["timeout_s"], "prob_proceed": 0.0,
+            "obs_noise": env_cfg["obs_noise"], "action_noise": env_cfg["action_noise"],
+            "lidar_params": dict(env_cfg["lidar"]), "scene_params": dict(env_cfg["scene"])}
+
+
+def write_eval(out: Path, *, policy: str, env_cfg: dict, reward_cfg: dict, tolerances: list[float], episodes: int,
+               seed: int, workers: int, checkpoint: str | None = None, meta: dict | None = None,
+               video: bool = False, video_episodes: int = 0, extra: dict | None = None) -> dict:
+    """Evaluate (learned: sampled + greedy; or scripted) and write the eval JSON atomically; returns it."""
+    import json
+    import os
+    import time
+
+    modes = ["scripted"] if policy == "scripted" else ["sampled", "greedy"]
+    t = time.perf_counter()
+    results = evaluate(env_cfg["id"], eval_env_kwargs(env_cfg, reward_cfg), tolerances, episodes, seed, modes,
+                       checkpoint, workers, video_dir=str(out.parent / "videos") if video else None,
+                       video_episodes=video_episodes)
+    payload = {**(meta or {}), "policy": policy, "env": env_cfg["name"], "env_id": env_cfg["id"],
+               "reward": reward_cfg["name"], "episodes": episodes, "seed": seed,
+               "tolerances": [float(x) for x in tolerances], "wall_s": time.perf_counter() - t, "results": results,
+               **(extra or {})}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(json.dumps(payload, indent=2))
+    os.replace(tmp, out)
+    return payload
+
+
+def checkpoint_meta(state: dict, run_dir: Path, checkpoint: Path) -> dict:
+    c = state["config"]
+    return {"run": str(run_dir), "checkpoint": str(checkpoint), "frames": int(state["frames"]),
+            "iteration": int(state["iteration"]), "train_env": c["env"]["name"], "budget": c["budget"]["name"],
+            "train_seed": c["seed"], "train_reward": c["reward"]["name"]}
