@@ -1,0 +1,78 @@
+import json
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments"))
+import plots  # noqa: E402
+import tables  # noqa: E402
+
+
+def _summary(rate, n=10):
+    return {"episodes": n, "successes": round(rate * n), "success_rate": rate, "wilson95": [0, 1],
+            "terminations": {}, "mean_final_goal_dist_unsuccessful_m": None, "mean_episode_time_s": 1.0}
+
+
+def make_run(sweep: Path, reward: str, seed: int, rates: dict, env="gap", frames=2048, metrics=True):
+    d = sweep / f"{reward}-s{seed}"
+    (d / ".hydra").mkdir(parents=True)
+    (d / ".hydra" / "config.yaml").write_text(yaml.safe_dump(
+        {"reward": {"name": reward}, "seed": seed, "budget": {"name": "smoke", "frames": frames}}))
+    for e, per_tol in rates.items():
+        res = {m: {t: _summary(r) for t, r in per_tol.items()} for m in ("sampled", "greedy")}
+        (d / f"eval-{e}.json").write_text(json.dumps({"env": e, "frames": frames, "episodes": 10,
+                                                      "tolerances": [float(t) for t in per_tol], "results": res}))
+    if metrics:
+        (d / "metrics.csv").write_text("iteration,frames,adr/tolerance,train/episode_return\n"
+                                       "1,1024,0.5,-10\n2,2048,0.482,-5\n")
+        (d / "episodes.csv").write_text("frame,return\n100,-20\n900,-10\n2000,3\n")
+    return d
+
+
+def test_table2_rows_means_and_missing(tmp_path):
+    sweep = tmp_path / "sweep"
+    make_run(sweep, "clamp", 0, {"gap": {"0.05": 0.8}, "gap_test": {"0.05": 0.6}})
+    make_run(sweep, "clamp", 1, {"gap": {"0.05": 0.6}, "gap_test": {"0.05": 0.4}})
+    make_run(sweep, "baseline", 0, {"gap": {"0.05": 0.0}, "gap_test": {"0.05": 0.0}})
+    (sweep / "baseline-s1" / ".hydra").mkdir(parents=True)  # a run that never finished
+    (sweep / "baseline-s1" / ".hydra" / "config.yaml").write_text(yaml.safe_dump(
+        {"reward": {"name": "baseline"}, "seed": 1, "budget": {"name": "smoke", "frames": 2048}}))
+    md, rows, info = tables.build("table2", sweep)
+    assert "| clamp | 70% ± 14 | 50% ± 14 | 2 |" in md
+    assert "| baseline | 0% | 0% | 1 |" in md
+    assert "| paper (clamp) | 81% | 76% | – |" in md and "| paper (baseline) | fail | fail | – |" in md
+    assert "seeds: 2" in md and "Budget: smoke" in md and "2,048" in md
+    assert any("baseline-s1" in m for m in info["missing"]) and any("scripted" in m for m in info["missing"])
+    clamp_gap = next(r for r in rows if r["method"] == "clamp" and r["env"] == "gap")
+    assert clamp_gap["mean"] == pytest.approx(0.7) and clamp_gap["min"] == 0.6 and clamp_gap["n_seeds"] == 2
+
+
+def test_table1_columns_follow_the_tolerances(tmp_path):
+    sweep = tmp_path / "sweep"
+    rates = {"corridor": {"0.5": 0.9, "0.2": 0.5, "0.1": 0.2, "0.07": 0.0}}
+    make_run(sweep, "clamp", 0, rates, env="corridor")
+    (sweep / "scripted").mkdir()
+    (sweep / "scripted" / "eval-corridor.json").write_text(json.dumps(
+        {"env": "corridor", "episodes": 10, "tolerances": [0.5], "results": {
+            "scripted": {t: _summary(0.7) for t in rates["corridor"]}}}))
+    md, _, _ = tables.build("table1", sweep)
+    assert "| method | 0.5 m | 0.2 m | 0.1 m | 0.07 m | seeds |" in md
+    assert "| clamp | 90% | 50% | 20% | 0% | 1 |" in md
+    assert "| scripted | 70% | 70% | 70% | 70% | – |" in md
+    assert "| paper (baseline) | 72% | 65% | 40% | 0% | – |" in md
+
+
+def test_plots_written(tmp_path):
+    sweep = tmp_path / "sweep"
+    make_run(sweep, "clamp", 0, {"corridor": {"0.5": 0.9, "0.1": 0.2}}, env="corridor")
+    make_run(sweep, "baseline", 0, {"corridor": {"0.5": 0.5, "0.1": 0.0}}, env="corridor")
+    runs = plots.find_runs([sweep])
+    assert len(runs) == 2
+    out = tmp_path / "figs"
+    out.mkdir()
+    files = plots.fig6(runs, out, "t") + [plots.success_vs_tolerance(runs, out, "t")]
+    for f in files:
+        assert f.is_file() and f.stat().st_size > 5000
+    assert plots.running_mean([0.0, 1.0, 1.0]) == pytest.approx([0.0, 0.05, 0.0975])

@@ -1,0 +1,70 @@
+import json
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from wbc.agent.models import make_actor_critic
+from wbc.confio import load_option
+from wbc.evaluation import evaluate, eval_env_kwargs, wilson_interval, write_eval
+
+
+def test_wilson_interval_known_values():
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    assert wilson_interval(81, 100) == pytest.approx((0.7222, 0.8749), abs=1e-4)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+
+
+def test_scripted_evaluation_summary():
+    kw = eval_env_kwargs(load_option("env", "gap"), load_option("reward", "clamp"))
+    res = evaluate("wbc/Gap-v0", kw, [0.05], episodes=2, seed=0, policies=["scripted"], checkpoint=None, workers=1)
+    s = res["scripted"]["0.05"]
+    assert s["episodes"] == 2 and sum(s["terminations"].values()) == 2
+    assert s["success_rate"] == s["successes"] / 2
+    lo, hi = s["wilson95"]
+    assert 0 <= lo <= s["success_rate"] <= hi <= 1
+    assert s["mean_episode_time_s"] > 0
+
+
+@pytest.fixture
+def tiny_checkpoint(tmp_path):
+    torch.manual_seed(0)
+    env_cfg, reward_cfg = load_option("env", "gap"), load_option("reward", "baseline")
+    from wbc.envs.wbc_env import WBCEnv
+
+    sim = WBCEnv(scene="gap")
+    ac = make_actor_critic(sim.obs_norm_low, sim.obs_norm_high)
+    sim.close()
+    cfg = {"env": env_cfg, "reward": reward_cfg, "budget": {"name": "smoke", "frames": 0}, "seed": 0}
+    path = tmp_path / "run" / "checkpoints" / "latest.pt"
+    path.parent.mkdir(parents=True)
+    torch.save({"model": ac.module.state_dict(), "config": cfg, "frames": 0, "iteration": 0}, path)
+    return path
+
+
+def test_learned_policy_sampled_and_greedy_reproducible(tiny_checkpoint, tmp_path):
+    state = torch.load(tiny_checkpoint, weights_only=True)
+    cfg = state["config"]
+    outs = [write_eval(tmp_path / f"e{k}.json", policy="learned", env_cfg=cfg["env"], reward_cfg=cfg["reward"],
+                       tolerances=[0.5], episodes=2, seed=7, workers=1, checkpoint=str(tiny_checkpoint))
+            for k in range(2)]
+    assert set(outs[0]["results"]) == {"sampled", "greedy"}
+    assert outs[0]["results"] == outs[1]["results"]  # same seeds, same episodes
+    on_disk = json.loads((tmp_path / "e0.json").read_text())
+    assert on_disk["results"]["greedy"]["0.5"]["episodes"] == 2
+
+
+def test_cli_scripted_and_bad_input(tmp_path):
+    out = tmp_path / "s.json"
+    p = subprocess.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap", "tolerances=[0.05]",
+                        "episodes=1", "workers=1", f"out={out}"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert json.loads(out.read_text())["results"]["scripted"]["0.05"]["episodes"] == 1
+    p = subprocess.run([sys.executable, "-m", "wbc.evaluate", "run=/nonexistent"], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 2 and "does not exist" in p.stderr and "Traceback" not in p.stderr
+    p = subprocess.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap", "tolerances=[-1]"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "tolerances" in p.stderr
