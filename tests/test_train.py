@@ -96,3 +96,16 @@ def test_same_seed_same_metrics(tmp_path):
     d = tmp_path / "other"
     run(d, "budget.frames=1024", "logger=csv", "seed=4")
     assert [{c: v for c, v in x.items() if not c.startswith("time/")} for x in rows(d)] != runs[0]
+
+
+def test_resume_auto_finishes_once(tmp_path):
+    d = tmp_path / "run"
+    run(d, "budget.frames=512", "logger=csv", "resume=auto", "evaluation.envs=[gap]", "evaluation.tolerances=[0.5]",
+        "budget.eval_episodes=1", "evaluation.workers=1")
+    first = rows(d)
+    assert (d / "eval-gap.json").is_file()
+    (d / "eval-gap.json").unlink()
+    run(d, "budget.frames=512", "logger=csv", "resume=auto", "evaluation.envs=[gap]", "evaluation.tolerances=[0.5]",
+        "budget.eval_episodes=1", "evaluation.workers=1")
+    assert rows(d) == first  # nothing retrained
+    assert (d / "eval-gap.json").is_file()  # but the missing evaluation was done

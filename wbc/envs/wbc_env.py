@@ -228,12 +228,10 @@ class WBCEnv(gym.Env):
 
     def _spawn(self, rng: np.random.Generator, new_layout: bool) -> None:
         for attempt in range(MAX_LAYOUTS):
-            if new_layout or attempt > 0:
-                scene = self._new_layout(rng)
-            elif self.scene_kind == "corridor":
-                scene = scenes.corridor_new_goal(rng, self.scene_p, self.scene)
+            if new_layout or attempt > 0 or self.scene_kind != "corridor":
+                scene = self._new_layout(rng)  # the Gap envs draw a new goal (and test geometry) every episode
             else:
-                scene = scenes.gap(rng, self.scene_p)
+                scene = scenes.corridor_new_goal(rng, self.scene_p, self.scene)
             self._set_scene(scene)
             for _ in range(MAX_SPAWN_TRIES):
                 self.robot.reset(*scene.spawn.sample(rng))
