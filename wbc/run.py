@@ -4,8 +4,8 @@ The only module (with wbc/config.py) that imports Hydra. It composes and checks 
 to `wbc.train.train`. A bad value exits with status 2 and one line naming the key, before any sim starts.
 
 Resuming: `resume=<run_dir>` continues that run in its own directory from checkpoints/latest.pt, with the config
-stored there; Hydra's files for the resuming invocation go to <run_dir>/.hydra/resume-<time>/ so nothing the
-original run wrote is overwritten.
+stored there (only RESUME_OVERRIDABLE keys may change, e.g. `budget.frames` to extend a run); Hydra's files for the
+resuming invocation go to <run_dir>/.hydra/resume-<time>/ so nothing the original run wrote is overwritten.
 """
 
 from __future__ import annotations
@@ -24,6 +24,15 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from wbc import config as schema  # noqa: E402
 
 schema.register()
+
+
+# keys a resuming call may change; everything else comes from the stored config
+RESUME_OVERRIDABLE = ("budget.frames", "progress", "checkpoint_every", "torch_threads", "evaluation.envs",
+                      "evaluation.tolerances", "evaluation.workers", "budget.eval_episodes")
+
+
+def _overridden(key: str) -> bool:
+    return any(o.split("=", 1)[0].lstrip("+~") == key for o in HydraConfig.get().overrides.task)
 
 
 def _fail(msg: str) -> None:
@@ -49,8 +58,12 @@ def main(cfg: DictConfig) -> dict | None:
         stored = run_dir / ".hydra" / "config.yaml"
         if not (run_dir / "checkpoints" / "latest.pt").is_file() or not stored.is_file():
             _fail(f"resume={resume}: no checkpoints/latest.pt and .hydra/config.yaml there")
+        cfg_now = cfg
         cfg = OmegaConf.merge(OmegaConf.structured(schema.Config), OmegaConf.load(stored))
         cfg.resume = str(run_dir)
+        for key in RESUME_OVERRIDABLE:  # e.g. extend a run: resume=<dir> budget.frames=3000000
+            if _overridden(key):
+                OmegaConf.update(cfg, key, OmegaConf.select(cfg_now, key))
     else:
         run_dir = Path(HydraConfig.get().runtime.output_dir)
     return _start(cfg, run_dir, warn_ignored=bool(resume))
@@ -61,7 +74,8 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
     if problem:
         _fail(problem)
     if warn_ignored:
-        ignored = [o for o in HydraConfig.get().overrides.task if not o.startswith(("resume=", "hydra."))]
+        ignored = [o for o in HydraConfig.get().overrides.task if not o.startswith(("resume=", "hydra."))
+                   and o.split("=", 1)[0].lstrip("+~") not in RESUME_OVERRIDABLE]
         if ignored:
             print(f"warning: resuming with the stored config; ignored overrides: {' '.join(ignored)}",
                   file=sys.stderr)

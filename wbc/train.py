@@ -170,8 +170,10 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     latest = run_dir / "checkpoints" / "latest.pt"
     if cfg.get("resume"):
         state = load_checkpoint(latest)
-        if state["config"]["budget"]["frames"] != total_frames or state["config"]["env"]["id"] != cfg["env"]["id"]:
-            raise ValueError(f"resume: {latest} was trained with a different env or budget")
+        if state["config"]["env"]["id"] != cfg["env"]["id"] or state["config"]["reward"] != cfg["reward"]:
+            raise ValueError(f"resume: {latest} was trained with a different env or reward")
+        if int(state["frames"]) > total_frames:
+            raise ValueError(f"resume: {latest} already has {state['frames']} frames > budget.frames={total_frames}")
         actor_critic.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         adr.load_state_dict(state["adr"])
