@@ -1,7 +1,8 @@
-# Shows learning on 2 CPU cores in under an hour (measured: ~535 frames/s with 2 workers, so ~37 min alone; two
-# runs side by side with num_workers=1 each took ~45 min, see experiments/results/). The paper's 30 epochs x 8
-# minibatches per batch would make the learner (~0.26 ms per sample per forward+backward here) take ~20x longer than
-# collecting; this budget uses 4 epochs of 4 minibatches on batches of 16 sims x 128 steps (2048 frames) instead.
+# About an hour on 2 CPU cores. Measured (experiments/results/README.md): two Gap-env runs side by side, one core
+# each (num_workers=1, sims_per_worker=16), took 51-53 min for 1.2M frames (~425 frames/s each). The paper's 30
+# epochs x 8 minibatches per batch would make the learner (~0.17 ms per sample per forward+backward+step here) take
+# ~20x longer than collecting; this budget uses 4 epochs of 4 minibatches on batches of 16 sims x 128 steps
+# (2,048 frames) instead.
 name: laptop
 frames: 1200000
 num_workers: 2
