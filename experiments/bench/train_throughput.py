@@ -116,6 +116,7 @@ def main() -> None:
     with torch.no_grad():
         batch = env.rollout(args.steps, ac.actor, break_when_any_done=False)
     env.close()
+    torch.set_num_threads(1)  # a MultiSyncCollector's shutdown raises the thread count again
     cpu = med(learner_sps(ac, batch, torch.device("cpu"), args.minibatches) for _ in range(args.rounds))
     res = {"raw_env_steps_per_s": raw, "collector_frames_per_s": {str(w): v for w, v in col.items()},
            "collector_over_raw_1_worker": col.get(1, float("nan")) / raw if 1 in col else None,
