@@ -1,0 +1,7 @@
+- env=gap
+- reward=clamp
+- budget=laptop
+- seed=0
+- budget.num_workers=1
+- budget.sims_per_worker=16
+- progress=false
