@@ -56,6 +56,17 @@ def running_mean(values: list[float], factor: float = 0.95) -> list[float]:
     return out
 
 
+def _finish(fig, ax, xlabel: str, ylabel: str, title: str, path: Path) -> Path:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def fig6(runs: list[Path], out: Path, name: str) -> list[Path]:
     fig, ax = plt.subplots(figsize=(6, 4))
     for run in runs:
@@ -63,14 +74,8 @@ def fig6(runs: list[Path], out: Path, name: str) -> list[Path]:
         rows = _read(run / "metrics.csv")
         ax.plot([float(r["frames"]) for r in rows], [float(r["adr/tolerance"]) for r in rows],
                 color=COLOURS.get(reward), label=f"{reward} {seed}", alpha=0.8)
-    ax.set_xlabel("training frames")
-    ax.set_ylabel("ADR goal tolerance (m)")
-    ax.set_title("Fig. 6 (left): tolerance adaptation")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    left = out / f"fig6_left_{name}.png"
-    fig.savefig(left, dpi=120)
-    plt.close(fig)
+    left = _finish(fig, ax, "training frames", "ADR goal tolerance (m)", "Fig. 6 (left): tolerance adaptation",
+                   out / f"fig6_left_{name}.png")
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for run in runs:
@@ -84,14 +89,8 @@ def fig6(runs: list[Path], out: Path, name: str) -> list[Path]:
             x = [float(r["frames"]) for r in rows]
             y = running_mean([float(r["train/episode_return"]) for r in rows])
         ax.plot(x, y, color=COLOURS.get(reward), label=f"{reward} {seed}", alpha=0.8)
-    ax.set_xlabel("episode termination step (frames)")
-    ax.set_ylabel("episode return (running mean, 0.95)")
-    ax.set_title("Fig. 6 (right): training return")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    right = out / f"fig6_right_{name}.png"
-    fig.savefig(right, dpi=120)
-    plt.close(fig)
+    right = _finish(fig, ax, "episode termination step (frames)", "episode return (running mean, 0.95)",
+                    "Fig. 6 (right): training return", out / f"fig6_right_{name}.png")
     return [left, right]
 
 
@@ -112,16 +111,9 @@ def success_vs_tolerance(runs: list[Path], out: Path, name: str) -> Path | None:
         pts.sort()
         ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", color=COLOURS.get(label.split()[0]), label=label)
     ax.set_xscale("log")
-    ax.set_xlabel("goal tolerance (m)")
-    ax.set_ylabel("success rate")
     ax.set_ylim(-0.02, 1.02)
-    ax.set_title("Corridor-env: success against tolerance")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = out / f"success_vs_tolerance_{name}.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _finish(fig, ax, "goal tolerance (m)", "success rate", "Corridor-env: success against tolerance",
+                   out / f"success_vs_tolerance_{name}.png")
 
 
 def main() -> None:

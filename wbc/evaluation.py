@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing as mp
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -56,7 +56,6 @@ class EvalJob:
     torch_seed: int = 0
     video_dir: str | None = None
     video_episodes: int = 0
-    extra: dict = field(default_factory=dict)
 
 
 def _load_policy(checkpoint: str, sim):

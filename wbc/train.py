@@ -302,15 +302,16 @@ def _evaluate_after_training(cfg: dict, run_dir: Path, skip_existing: bool = Fal
 
     ev = cfg.get("evaluation", {})
     latest = run_dir / "checkpoints" / "latest.pt"
-    for name in ev.get("envs", []):
-        if skip_existing and (run_dir / f"eval-{name}.json").is_file():
-            continue
+    names = [n for n in ev.get("envs", []) if not (skip_existing and (run_dir / f"eval-{n}.json").is_file())]
+    if not names:
+        return
+    meta = checkpoint_meta(load_checkpoint(latest), run_dir, latest)
+    for name in names:
         env_cfg = cfg["env"] if name == cfg["env"]["name"] else load_option("env", name)
-        state = load_checkpoint(latest)
         log.info("evaluating %s on %s at %s", latest, name, ev["tolerances"])
         payload = write_eval(run_dir / f"eval-{name}.json", policy="learned", env_cfg=env_cfg,
                              reward_cfg=cfg["reward"], tolerances=list(ev["tolerances"]),
                              episodes=cfg["budget"]["eval_episodes"], seed=ev["seed"], workers=ev["workers"],
-                             checkpoint=str(latest), meta=checkpoint_meta(state, run_dir, latest))
+                             checkpoint=str(latest), meta=meta)
         for mode, per_tol in payload["results"].items():
             log.info("eval %s %s: %s", name, mode, {t: s["success_rate"] for t, s in per_tol.items()})
