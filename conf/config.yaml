@@ -14,6 +14,7 @@ device: auto              # learner device: auto (cuda if available) | cpu | cud
 run_name: ${env.name}-${reward.name}-s${seed}
 resume: null              # a run directory to continue from checkpoints/latest.pt; auto: this run dir if it has one
 checkpoint_every: 10      # PPO iterations between numbered checkpoints; latest.pt is rewritten every iteration
+checkpoint_keep: 20       # newest numbered checkpoints kept (older ones are deleted); 0 keeps them all
 progress: true            # tqdm progress bar on stderr
 evaluation:               # after training, latest.pt is evaluated on each env listed here (the experiments set it)
   envs: []                # e.g. [gap, gap_test]; writes <run_dir>/eval-<env>.json

@@ -61,7 +61,7 @@ def test_two_workers_use_the_multiprocess_collector(tmp_path):
 def test_sigkill_then_resume_continues_to_the_same_budget(tmp_path):
     d = tmp_path / "run"
     args = [sys.executable, "-m", "wbc.run", *SMOKE, "budget.frames=4096", "logger=csv", "checkpoint_every=2",
-            f"hydra.run.dir={d}"]
+            "checkpoint_keep=2", f"hydra.run.dir={d}"]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     latest = d / "checkpoints" / "latest.pt"
     deadline = time.time() + 240
@@ -84,6 +84,8 @@ def test_sigkill_then_resume_continues_to_the_same_budget(tmp_path):
     assert [int(x["iteration"]) for x in r] == list(range(1, 9))
     assert [int(x["frames"]) for x in r] == [512 * k for k in range(1, 9)]
     assert list((d / ".hydra").glob("resume-*"))  # the original .hydra/config.yaml was not overwritten
+    # checkpoint_keep=2: only the two newest numbered checkpoints are left
+    assert sorted(p.name for p in (d / "checkpoints").glob("iter_*.pt")) == ["iter_000006.pt", "iter_000008.pt"]
 
 
 def test_same_seed_same_metrics(tmp_path):

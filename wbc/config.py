@@ -127,6 +127,7 @@ class Config:
     run_name: str = "run"
     resume: Optional[str] = None
     checkpoint_every: int = 10
+    checkpoint_keep: int = 20
     progress: bool = True
     torch_threads: int = 1
 
@@ -161,7 +162,7 @@ def check(cfg) -> str | None:
         v = _get(cfg, key)
         if not 0.0 <= v <= 1.0:
             return f"{key}={v} must be in [0, 1]"
-    for key in ("agent.entropy_coef", "agent.critic_coef", "reward.clamp_eps_rad"):
+    for key in ("agent.entropy_coef", "agent.critic_coef", "reward.clamp_eps_rad", "checkpoint_keep"):
         if _get(cfg, key) < 0:
             return f"{key}={_get(cfg, key)} must be >= 0"
     for key in ("budget.epochs", "budget.minibatches"):

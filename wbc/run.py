@@ -27,7 +27,7 @@ schema.register()
 
 
 # keys a resuming call may change; everything else comes from the stored config
-RESUME_OVERRIDABLE = ("budget.frames", "progress", "checkpoint_every", "torch_threads", "evaluation.envs",
+RESUME_OVERRIDABLE = ("budget.frames", "progress", "checkpoint_every", "checkpoint_keep", "torch_threads", "evaluation.envs",
                       "evaluation.tolerances", "evaluation.workers", "budget.eval_episodes")
 
 

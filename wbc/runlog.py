@@ -22,6 +22,18 @@ def atomic_torch_save(obj: Any, path: Path) -> None:
     os.replace(tmp, path)
 
 
+def prune_checkpoints(folder: Path, keep: int) -> list[Path]:
+    """Delete all but the newest `keep` numbered checkpoints (iter_<n>.pt) in `folder`; keep=0 keeps all.
+    latest.pt is never touched. Returns the deleted paths."""
+    if keep <= 0:
+        return []
+    numbered = sorted(folder.glob("iter_*.pt"))  # zero-padded iteration numbers sort in order
+    doomed = numbered[:-keep]
+    for path in doomed:
+        path.unlink(missing_ok=True)
+    return doomed
+
+
 def load_checkpoint(path: Path) -> dict:
     return torch.load(path, map_location="cpu", weights_only=True)
 

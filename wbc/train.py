@@ -26,7 +26,7 @@ from wbc.agent.ppo import learning_rate, make_loss, make_optimizer
 from wbc.curriculum.adr import ToleranceADR
 from wbc.envs.batched import make_batched_env
 from wbc.envs.wbc_env import TERMINATIONS, WBCEnv
-from wbc.runlog import MetricsCSV, WandbRun, atomic_torch_save, load_checkpoint
+from wbc.runlog import MetricsCSV, WandbRun, atomic_torch_save, load_checkpoint, prune_checkpoints
 
 log = logging.getLogger("wbc.train")
 CHECKPOINT_VERSION = 1
@@ -274,6 +274,7 @@ def _train(cfg: dict, run_dir: Path) -> dict:
             atomic_torch_save(state, run_dir / "checkpoints" / "latest.pt")
             if iteration % cfg["checkpoint_every"] == 0:
                 atomic_torch_save(state, run_dir / "checkpoints" / f"iter_{iteration:06d}.pt")
+                prune_checkpoints(run_dir / "checkpoints", cfg.get("checkpoint_keep", 0))
             sr = row.get("train/success_rate")
             bar.set_postfix(fps=f"{row['time/fps']:.0f}", tol=f"{tol_used:.3f}",
                             sr="-" if sr is None else f"{sr:.2f}")
