@@ -62,7 +62,8 @@ def test_schema_rejects_typos_and_types():
                                                                          "adr.tolerance_start_m"),
                                           ("budget.steps_per_sim=0", "budget.steps_per_sim"),
                                           ("adr.tolerance_end_m=0.9", "adr.tolerance_end_m"),
-                                          ("agent.gamma=1.5", "agent.gamma")])
+                                          ("agent.gamma=1.5", "agent.gamma"),
+                                          ("reward.path_progress=nearest", "reward.path_progress")])
 def test_value_checks_name_the_key(override, key):
     msg = schema.check(make([override]))
     assert msg is not None and msg.startswith(key) and "\n" not in msg

@@ -49,6 +49,7 @@ class RewardCfg:
     hold_time_s: float = 1.0
     hold_distance_shape: str = "linear"
     safety_threshold_m: float = 0.3
+    path_progress: str = "polyline"
     weights: Dict[str, Optional[float]] = field(default_factory=dict)
 
 
@@ -178,8 +179,10 @@ def check(cfg) -> str | None:
         return f"agent.lr_schedule={cfg.agent.lr_schedule!r} not in (piecewise, constant)"
     if cfg.device not in ("auto", "cpu", "cuda"):
         return f"device={cfg.device!r} not in (auto, cpu, cuda)"
-    if cfg.env.lidar.backend not in ("analytic", "bullet"):
-        return f"env.lidar.backend={cfg.env.lidar.backend!r} not in (analytic, bullet)"
+    for key, choices in (("env.lidar.backend", ("analytic", "bullet")), ("reward.path_progress", ("polyline", "geodesic")),
+                         ("reward.hold_distance_shape", ("linear", "quadratic"))):
+        if _get(cfg, key) not in choices:
+            return f"{key}={_get(cfg, key)!r} not in ({', '.join(choices)})"
     from wbc.confio import options
 
     for name in cfg.evaluation.envs:

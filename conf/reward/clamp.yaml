@@ -8,6 +8,8 @@ clamp_eps_rad: 0.01
 hold_time_s: 1.0               # T_h, seed table (the reference code used 1.5, SPEC §9 item 1)
 hold_distance_shape: linear    # linear: 1 - min(1, d_g/d_h) (paper) | quadratic: (1 - d_g/d_h)^2 (code)
 safety_threshold_m: 0.3        # d_th, only read by the safety_margin term
+path_progress: polyline        # d_pt: polyline (reference: path left from the nearest segment) | geodesic (obstacle-aware
+                               # distance to the goal; potential-based, no detour exploit; docs/training.md)
 weights:
   time: -15.0                  # w_t, per step tau / T_t
   path_deviation: -10.0        # w_pd, per step increase of the distance to the HPF path

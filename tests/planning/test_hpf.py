@@ -62,6 +62,43 @@ def test_path_distances_hand_computed():
     assert path.distances(np.array([2.0, 1.0])) == pytest.approx((0.0, 0.0))
 
 
+def test_geodesic_progress_goes_around_obstacles_and_is_a_function_of_position():
+    # A wall between the start side and the goal, open only at the top: a point behind the wall is near the goal in a
+    # straight line but far from it through free space.
+    wall = [(1.0, 0.0, 1.2, 2.2)]
+    planner = hpf.HPFPlanner(crop=False, progress="geodesic")
+    path = planner.plan((0.0, 3.0, 0.0, 3.0), wall, (0.5, 0.5), (1.6, 0.5))
+    field = path.progress_field
+    assert field is not None and path.length > 3.0  # over the top of the wall
+    behind = np.array([0.8, 0.5])  # 0.8 m from the goal in a straight line, through the wall
+    assert path.distances(behind)[1] > 3.0
+    assert path.distances(np.array([1.6, 0.5]))[1] == pytest.approx(0.0, abs=1e-9)
+    start_left = path.distances(np.array(path.vertices[0]))[1]
+    assert 0.8 * path.length < start_left <= path.length  # the HPF path keeps clear of walls; geodesic cuts close
+    # along the HPF path the distance falls (up to a fraction of a cell)
+    left = [path.distances(v)[1] for v in path.vertices]
+    assert all(b <= a + 0.05 for a, b in zip(left, left[1:]))  # the HPF path rounds corners wider
+    # potential-based: summed decreases over any loop are zero, and far-off points stay finite
+    loop = [np.array(p) for p in [(0.5, 0.5), (2.5, 2.8), (2.9, 0.1), (0.2, 2.9), (0.5, 0.5)]]
+    d = [path.distances(p)[1] for p in loop]
+    assert sum(a - b for a, b in zip(d, d[1:])) == pytest.approx(0.0)
+    assert np.isfinite(path.distances(np.array([10.0, -5.0]))[1])
+
+
+def test_geodesic_progress_in_the_gap_env_does_not_pay_for_going_around_the_blocks():
+    import gymnasium as gym
+
+    import wbc.envs.registration  # noqa: F401
+
+    out = {}
+    for progress in ("polyline", "geodesic"):
+        env = gym.make("wbc/Gap-v0", disable_env_checker=True, path_progress=progress).unwrapped
+        env.reset(seed=1000)
+        out[progress] = env.path.distances(np.array([7.96, 0.01]))[1]  # right of block B, beside the goal
+        env.close()
+    assert out["polyline"] < 0.3 and out["geodesic"] > 3.0
+
+
 def test_disconnected_start_gives_a_straight_segment_not_an_error():
     planner = hpf.HPFPlanner(crop=False)
     walls = [(1.0, 0.0, 1.2, 3.0)]  # splits the map

@@ -56,6 +56,7 @@ class WBCEnv(gym.Env):
         timeout_s: float = 120.0,
         hold_time_s: float | None = None,
         hold_distance_shape: str | None = None,
+        path_progress: str | None = None,
         safety_threshold_m: float | None = None,
         scene_params: Mapping[str, Any] | None = None,
         robot_params: Mapping[str, Any] | None = None,
@@ -87,7 +88,7 @@ class WBCEnv(gym.Env):
         cls.__new__(cls)._configure(**args)
 
     def _configure(self, scene, reward, reward_weights, tolerance_m, timeout_s, hold_time_s, hold_distance_shape,
-                   safety_threshold_m, scene_params, robot_params, lidar_params, obs_noise, action_noise,
+                   path_progress, safety_threshold_m, scene_params, robot_params, lidar_params, obs_noise, action_noise,
                    goal_obs_noise, vel_obs_noise, prob_new_layout, prob_proceed, hpf_cells_per_m, render_mode,
                    render_size) -> None:
         """Check every keyword and set the plain attributes (no PyBullet here)."""
@@ -106,6 +107,9 @@ class WBCEnv(gym.Env):
                                         else preset.get("safety_threshold_m", 0.3))
         if self.hold_shape not in ("linear", "quadratic"):
             raise ValueError(f"hold_distance_shape: {self.hold_shape!r} not in ('linear', 'quadratic')")
+        self.path_progress = path_progress or preset.get("path_progress", "polyline")
+        if self.path_progress not in ("polyline", "geodesic"):
+            raise ValueError(f"path_progress: {self.path_progress!r} not in ('polyline', 'geodesic')")
         robot_kw = {k: preset[k] for k in ("joint_limit_mode", "clamp_mode", "clamp_eps_rad") if k in preset}
         robot_kw.update(robot_params or {})
         self.robot_p = _dataclass_from(RobotParams, robot_kw, "robot_params")
@@ -145,7 +149,7 @@ class WBCEnv(gym.Env):
         self.lidar = Lidar(self.world, self.lidar_p)
         self.lidar.calibrate(LASER_OFFSETS_M)
         self.scan_z = BASE_Z_M + LASER_OFFSETS_M[0][2]
-        self.planner = HPFPlanner(cells_per_m=self.hpf_cells_per_m)
+        self.planner = HPFPlanner(cells_per_m=self.hpf_cells_per_m, progress=self.path_progress)
         self._goal_marker = self.world.add_marker(0.04, (0.1, 0.8, 0.2, 1.0))
 
         self.action_space = gym.spaces.MultiDiscrete([self.robot_p.n_bins] * 5)

@@ -15,7 +15,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.ndimage
 import scipy.sparse
+import scipy.sparse.csgraph
 import scipy.sparse.linalg
 
 OBSTACLE_VALUE = -3.0
@@ -194,10 +196,68 @@ def ascend(phi: np.ndarray, occ: np.ndarray, start: tuple[int, int], goal: tuple
     return cells, False
 
 
-class Path:
-    """A polyline with point-to-path distance d_pd and remaining length d_pt (SPEC §5.2 step 6)."""
+class GeodesicField:
+    """Obstacle-avoiding distance to the goal, D(x, y), over the planner's free cells.
 
-    def __init__(self, vertices: np.ndarray) -> None:
+    Dijkstra from the goal cell over the 8-connected free cells gives D at cell centres; a point maps to
+    min over the free cells c around it of D(c) + |p - centre(c)| (occupied cells are replaced by their nearest free
+    cell), so D is a function of position only. Progress measured as the decrease of D is potential-based shaping:
+    it sums to D(start) - D(end) over any trajectory, so detours and loops cannot earn it. The reference's remaining
+    polyline length from the nearest segment can: an EE that leaves the path and comes near its end (e.g. around the
+    blocks of the Gap env) is credited with the whole path.
+    """
+
+    def __init__(self, grid: Grid, occ: np.ndarray, goal_cell: tuple[int, int], goal_xy: tuple[float, float]) -> None:
+        nx, ny = occ.shape
+        free = ~occ
+        idx = -np.ones((nx, ny), dtype=np.int64)
+        n = int(free.sum())
+        idx[free] = np.arange(n)
+        ii, jj = np.nonzero(free)
+        rows, cols, vals = [], [], []
+        for di, dj in _NEIGHBOURS:
+            ni, nj = ii + di, jj + dj
+            ok = (ni >= 0) & (ni < nx) & (nj >= 0) & (nj < ny)
+            k = np.full(ii.shape, -1)
+            k[ok] = idx[ni[ok], nj[ok]]
+            ok &= k >= 0
+            rows.append(idx[ii[ok], jj[ok]])
+            cols.append(k[ok])
+            vals.append(np.full(int(ok.sum()), grid.h * math.hypot(di, dj)))
+        graph = scipy.sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                        shape=(n, n))
+        d_free = scipy.sparse.csgraph.dijkstra(graph, directed=False, indices=int(idx[goal_cell]))
+        gc = grid.center(*goal_cell)
+        self.dist = np.full((nx, ny), np.inf)
+        self.dist[free] = d_free + math.hypot(gc[0] - goal_xy[0], gc[1] - goal_xy[1])
+        # nearest cell connected to the goal, for every cell (itself if it is)
+        _, (ni, nj) = scipy.ndimage.distance_transform_edt(~np.isfinite(self.dist), return_indices=True)
+        self._ni, self._nj = ni, nj
+        self.grid, self.goal_xy, self.goal_cell = grid, (float(goal_xy[0]), float(goal_xy[1])), goal_cell
+
+    def __call__(self, x: float, y: float) -> float:
+        g = self.grid
+        nx, ny = self.dist.shape
+        ci, cj = g.cell(x, y)
+        best = math.inf
+        for i in range(max(ci - 1, 0), min(ci + 2, nx)):
+            for j in range(max(cj - 1, 0), min(cj + 2, ny)):
+                fi, fj = int(self._ni[i, j]), int(self._nj[i, j])
+                if (fi, fj) == self.goal_cell:
+                    best = min(best, math.hypot(x - self.goal_xy[0], y - self.goal_xy[1]))
+                cx, cy = g.center(fi, fj)
+                best = min(best, float(self.dist[fi, fj]) + math.hypot(x - cx, y - cy))
+        return best
+
+
+class Path:
+    """A polyline with point-to-path distance d_pd and remaining length d_pt (SPEC §5.2 step 6).
+
+    With a `progress_field` (a GeodesicField), d_pt is instead the field's distance to the goal at the point.
+    """
+
+    def __init__(self, vertices: np.ndarray, progress_field: GeodesicField | None = None) -> None:
+        self.progress_field = progress_field
         if len(vertices) == 1:
             vertices = np.vstack([vertices, vertices])
         self.vertices = np.asarray(vertices, dtype=np.float64)
@@ -217,6 +277,8 @@ class Path:
         ex, ey = dx - t * self._sx, dy - t * self._sy
         d2 = ex * ex + ey * ey
         k = int(np.argmin(d2))
+        if self.progress_field is not None:
+            return math.sqrt(float(d2[k])), self.progress_field(x, y)
         return math.sqrt(float(d2[k])), float((1.0 - t[k]) * self.seg_len[k] + self.remaining_after[k])
 
 
@@ -228,6 +290,7 @@ class HPFPlanner:
     goal_clear_m: float = 0.2
     crop_margin_m: float = 1.0
     crop: bool = True
+    progress: str = "polyline"  # polyline (reference d_pt) | geodesic (GeodesicField)
     fallbacks: int = 0  # paths finished by the shortest-path fallback
     disconnected: int = 0  # starts not connected to the goal: a straight segment is used
 
@@ -250,4 +313,5 @@ class HPFPlanner:
         verts = np.array([grid.center(*c) for c in cells])
         verts[0] = start_xy
         verts[-1] = goal_xy
-        return Path(verts)
+        field = GeodesicField(grid, occ, goal, goal_xy) if self.progress == "geodesic" else None
+        return Path(verts, field)

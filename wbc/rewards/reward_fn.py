@@ -8,7 +8,7 @@ from wbc.confio import deep_update, load_option
 from wbc.rewards.terms import HOLD_TERMS, TERMS, StepContext
 
 PRESET_KEYS = ("name", "joint_limit_mode", "clamp_mode", "clamp_eps_rad", "hold_time_s", "hold_distance_shape",
-               "safety_threshold_m", "weights")
+               "safety_threshold_m", "path_progress", "weights")
 
 
 def load_preset(reward: str | Mapping[str, Any]) -> dict:
