@@ -111,3 +111,23 @@ def test_resume_auto_finishes_once(tmp_path):
         "budget.eval_episodes=1", "evaluation.workers=1")
     assert rows(d) == first  # nothing retrained
     assert (d / "eval-gap.json").is_file()  # but the missing evaluation was done
+
+
+def test_resume_of_a_run_stored_before_a_reward_key_existed(tmp_path):
+    """Runs stored before `reward.path_progress` was added resume with the key's default (polyline)."""
+    import yaml
+
+    d = tmp_path / "run"
+    run(d, "budget.frames=512", "logger=csv")
+    latest = d / "checkpoints" / "latest.pt"
+    state = torch.load(latest, weights_only=True)
+    del state["config"]["reward"]["path_progress"]
+    torch.save(state, latest)
+    stored = d / ".hydra" / "config.yaml"
+    cfg = yaml.safe_load(stored.read_text())
+    del cfg["reward"]["path_progress"]
+    stored.write_text(yaml.safe_dump(cfg))
+    p = subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", "budget.frames=1024", "progress=false"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert torch.load(latest, weights_only=True)["frames"] == 1024

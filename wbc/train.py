@@ -170,7 +170,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     latest = run_dir / "checkpoints" / "latest.pt"
     if cfg.get("resume"):
         state = load_checkpoint(latest)
-        if state["config"]["env"]["id"] != cfg["env"]["id"] or state["config"]["reward"] != cfg["reward"]:
+        if state["config"]["env"]["id"] != cfg["env"]["id"] or _reward_with_defaults(state["config"]["reward"]) != \
+                _reward_with_defaults(cfg["reward"]):
             raise ValueError(f"resume: {latest} was trained with a different env or reward")
         if int(state["frames"]) > total_frames:
             raise ValueError(f"resume: {latest} already has {state['frames']} frames > budget.frames={total_frames}")
@@ -294,6 +295,15 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     training_curves(run_dir / "metrics.csv", run_dir / "plots")
     _evaluate_after_training(cfg, run_dir)
     return row
+
+
+def _reward_with_defaults(reward: dict) -> dict:
+    """A reward config with the schema's defaults for keys added after it was stored (old checkpoints)."""
+    from omegaconf import OmegaConf
+
+    from wbc.config import RewardCfg
+
+    return OmegaConf.to_container(OmegaConf.merge(OmegaConf.structured(RewardCfg), reward))
 
 
 def _evaluate_after_training(cfg: dict, run_dir: Path, skip_existing: bool = False) -> None:
