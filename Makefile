@@ -46,18 +46,24 @@ EVAL_EPISODES_smoke = 4
 EVAL_EPISODES_laptop = 50
 EVAL_EPISODES_paper = 100
 RESULTS ?= experiments/results
+# How each budget's sweep uses the machine: on 2 cores two jobs of 1 x 16 sims side by side (joblib) train ~1.6x
+# more frames per hour than one job of 2 x 8 at a time (experiments/results/README.md); paper: set a launcher.
+SWEEP_ARGS_smoke =
+SWEEP_ARGS_laptop = hydra/launcher=joblib hydra.launcher.n_jobs=2 budget.num_workers=1 budget.sims_per_worker=16
+SWEEP_ARGS_paper =
+SWEEP_ARGS ?= $(SWEEP_ARGS_$(budget))
 SWEEP1 = multirun/table1_corridor/$(budget)
 SWEEP2 = multirun/table2_gap/$(budget)
 
 table1: $(STAMP)  ## Table I sweep (Corridor-env, both rewards x 2 seeds), evaluation, table and figures
-	$(PY) -m wbc.run +experiment=table1_corridor budget=$(budget) progress=false
+	$(PY) -m wbc.run +experiment=table1_corridor budget=$(budget) progress=false $(SWEEP_ARGS)
 	$(PY) -m wbc.evaluate policy=scripted eval_env=corridor tolerances=[0.5,0.2,0.1,0.07] \
 		episodes=$(EVAL_EPISODES_$(budget)) out=$(SWEEP1)/scripted/eval-corridor.json
 	$(PY) experiments/tables.py table1 $(SWEEP1) --out $(RESULTS)
 	$(PY) experiments/plots.py $(SWEEP1) --out $(RESULTS) --name table1_$(budget)
 
 table2: $(STAMP)  ## Table II sweep (Gap-env-train, both rewards x 2 seeds), evaluation on train and test, table, figures
-	$(PY) -m wbc.run +experiment=table2_gap budget=$(budget) progress=false
+	$(PY) -m wbc.run +experiment=table2_gap budget=$(budget) progress=false $(SWEEP_ARGS)
 	$(PY) -m wbc.evaluate policy=scripted eval_env=gap tolerances=[0.05] episodes=$(EVAL_EPISODES_$(budget)) \
 		out=$(SWEEP2)/scripted/eval-gap.json
 	$(PY) -m wbc.evaluate policy=scripted eval_env=gap_test tolerances=[0.05] episodes=$(EVAL_EPISODES_$(budget)) \
