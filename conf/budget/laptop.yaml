@@ -2,7 +2,8 @@
 # each (num_workers=1, sims_per_worker=16), took 51-53 min for 1.2M frames (~425 frames/s each). The paper's 30
 # epochs x 8 minibatches per batch would make the learner (~0.17 ms per sample per forward+backward+step here) take
 # ~20x longer than collecting; this budget uses 4 epochs of 4 minibatches on batches of 16 sims x 128 steps
-# (2,048 frames) instead.
+# (2,048 frames) instead. Alone on the machine the 2 x 8 layout ran at ~557 frames/s (Gap-env, measured
+# 2026-12-12); `make table1|table2 budget=laptop` runs two 1 x 16 jobs side by side instead (~880 frames/s together).
 name: laptop
 frames: 1200000
 num_workers: 2
