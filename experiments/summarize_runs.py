@@ -1,11 +1,13 @@
 """One-line-per-run summary of training runs, from their metrics.csv and .hydra/overrides.yaml.
 
-    python experiments/summarize_runs.py outputs/pilot/* --json experiments/results/pilots.json --md pilots.md
+    python experiments/summarize_runs.py outputs/pilot/*/ --json pilots.json --md pilots.md --plot pilots.png
 
 For each run: the overrides it was started with, frames, wall time (sum of the iterations' collect + learn time),
 training episodes and successes, the lowest ADR tolerance reached, and, over the last 10 % of iterations, the
 share of episodes per termination reason, mean episode return and path-progress reward; plus the best 20-iteration
 mean of the path-progress reward (how far along the path the policy ever got) and the final policy entropy.
+`--plot` draws, per run against frames, 20-iteration means of the path-progress reward and of the share of
+episodes ending in a collision and in a success.
 """
 
 from __future__ import annotations
@@ -68,6 +70,46 @@ def summarize(run_dir: Path) -> dict:
     }
 
 
+def curves(run_dir: Path, window: int = 20) -> dict[str, list[float]]:
+    """Episode-weighted means over consecutive `window`-iteration blocks, at each block's last frame count."""
+    rows = list(csv.DictReader(open(run_dir / "metrics.csv")))
+    out: dict[str, list[float]] = {"frames": [], "path_progress": [], "collision": [], "success": []}
+    for i in range(0, len(rows), window):
+        block = rows[i:i + window]
+        vals = {"path_progress": _weighted(block, "reward/path_progress"),
+                "collision": _weighted(block, "episode/termination/collision"),
+                "success": _weighted(block, "episode/termination/success")}
+        if any(v is None for v in vals.values()):
+            continue
+        out["frames"].append(float(block[-1]["frames"]))
+        for k, v in vals.items():
+            out[k].append(v)
+    return out
+
+
+def plot(run_dirs: list[Path], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    for d in run_dirs:
+        c = curves(d)
+        for ax, key in zip(axes, ("path_progress", "collision", "success")):
+            ax.plot(c["frames"], c[key], label=d.name)
+    for ax, title in zip(axes, ("path-progress reward per episode (of 50)", "share of episodes: collision",
+                                "share of episodes: success")):
+        ax.set_xlabel("frames")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _fmt(v, nd=2) -> str:
     return "–" if v is None else (f"{v:.{nd}f}" if isinstance(v, float) else str(v))
 
@@ -92,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("runs", nargs="+", type=Path)
     ap.add_argument("--json", type=Path)
     ap.add_argument("--md", type=Path)
+    ap.add_argument("--plot", type=Path)
     a = ap.parse_args(argv)
     bad = [str(r) for r in a.runs if not (r / "metrics.csv").is_file()]
     if bad:
@@ -103,6 +146,8 @@ def main(argv: list[str] | None = None) -> int:
         a.json.write_text(json.dumps(items, indent=2) + "\n")
     if a.md:
         a.md.write_text(md)
+    if a.plot:
+        plot(a.runs, a.plot)
     return 0
 
 

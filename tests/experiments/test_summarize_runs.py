@@ -42,7 +42,10 @@ def test_summary_weights_by_episodes_and_counts_successes(tmp_path):
 def test_cli_writes_json_and_names_a_run_without_metrics(tmp_path, capsys):
     d = _run(tmp_path, [[1, 100, 0.5, 1.0, 1.0, 1, -5.0, 0.0, 1.0, 0.0, 0.0, 2.0, 8.0]])
     out = tmp_path / "s.json"
-    assert summarize_runs.main([str(d), "--json", str(out)]) == 0
+    assert summarize_runs.main([str(d), "--json", str(out), "--plot", str(tmp_path / "p.png")]) == 0
     assert json.loads(out.read_text())[0]["episodes"] == 1
+    assert (tmp_path / "p.png").stat().st_size > 1000
+    assert summarize_runs.curves(d) == {"frames": [100.0], "path_progress": [2.0], "collision": [1.0],
+                                        "success": [0.0]}
     with pytest.raises(SystemExit, match="no metrics.csv in .*nowhere"):
         summarize_runs.main([str(tmp_path / "nowhere")])
