@@ -234,20 +234,29 @@ class GeodesicField:
         _, (ni, nj) = scipy.ndimage.distance_transform_edt(~np.isfinite(self.dist), return_indices=True)
         self._ni, self._nj = ni, nj
         self.grid, self.goal_xy, self.goal_cell = grid, (float(goal_xy[0]), float(goal_xy[1])), goal_cell
+        self._cache: dict[tuple[int, int], tuple[tuple[float, float, float], ...]] = {}
 
-    def __call__(self, x: float, y: float) -> float:
-        g = self.grid
+    def _candidates(self, ci: int, cj: int) -> tuple[tuple[float, float, float], ...]:
+        """(D, x, y) of the distinct connected cells standing in for the 3 x 3 cells around (ci, cj); the goal
+        itself (D = 0 at the exact goal point) when the goal cell is among them."""
         nx, ny = self.dist.shape
-        ci, cj = g.cell(x, y)
-        best = math.inf
+        seen: dict[tuple[int, int], tuple[float, float, float]] = {}
         for i in range(max(ci - 1, 0), min(ci + 2, nx)):
             for j in range(max(cj - 1, 0), min(cj + 2, ny)):
-                fi, fj = int(self._ni[i, j]), int(self._nj[i, j])
-                if (fi, fj) == self.goal_cell:
-                    best = min(best, math.hypot(x - self.goal_xy[0], y - self.goal_xy[1]))
-                cx, cy = g.center(fi, fj)
-                best = min(best, float(self.dist[fi, fj]) + math.hypot(x - cx, y - cy))
-        return best
+                f = (int(self._ni[i, j]), int(self._nj[i, j]))
+                if f not in seen:
+                    seen[f] = (float(self.dist[f]), *self.grid.center(*f))
+        out = list(seen.values())
+        if self.goal_cell in seen:
+            out.append((0.0, *self.goal_xy))
+        return tuple(out)
+
+    def __call__(self, x: float, y: float) -> float:
+        key = self.grid.cell(x, y)
+        cand = self._cache.get(key)
+        if cand is None:
+            cand = self._cache[key] = self._candidates(*key)
+        return min(d + math.hypot(x - cx, y - cy) for d, cx, cy in cand)
 
 
 class Path:
