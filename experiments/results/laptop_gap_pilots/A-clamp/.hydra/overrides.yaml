@@ -1,0 +1,4 @@
+- reward=clamp
+- env=gap
+- budget=laptop
+- +env.scene.q4_range_rad=[-0.1571,-0.0698]

@@ -1,0 +1,7 @@
+- reward=clamp
+- env=gap
+- budget=laptop
+- budget.num_workers=1
+- budget.sims_per_worker=16
+- reward.path_progress=geodesic
+- +env.scene.q4_range_rad=[-0.1571,-0.0698]

@@ -1,0 +1,6 @@
+- reward=clamp
+- env=gap
+- budget=laptop
+- budget.num_workers=1
+- budget.sims_per_worker=16
+- reward.path_progress=geodesic

@@ -1,0 +1,9 @@
+- reward=clamp
+- env=gap
+- budget=laptop
+- budget.num_workers=1
+- budget.sims_per_worker=16
+- budget.epochs=10
+- budget.minibatches=8
+- budget.frames=3000000
+- reward.path_progress=geodesic

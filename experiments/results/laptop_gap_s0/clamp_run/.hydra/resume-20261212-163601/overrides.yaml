@@ -1,0 +1,3 @@
+- resume=outputs/laptop/gap-clamp-s0-cont
+- budget.frames=5000000
+- progress=false
