@@ -101,13 +101,16 @@ def test_same_seed_same_metrics(tmp_path):
 
 
 def test_resume_auto_finishes_once(tmp_path):
+    # 600 frames: training stops at the first whole 512-frame batch past the budget (1,024 frames), as laptop runs
+    # stop at 1,200,128 of 1,200,000; a re-launch must see that as finished, not as "more frames than the budget"
     d = tmp_path / "run"
-    run(d, "budget.frames=512", "logger=csv", "resume=auto", "evaluation.envs=[gap]", "evaluation.tolerances=[0.5]",
+    run(d, "budget.frames=600", "logger=csv", "resume=auto", "evaluation.envs=[gap]", "evaluation.tolerances=[0.5]",
         "budget.eval_episodes=1", "evaluation.workers=1")
     first = rows(d)
     assert (d / "eval-gap.json").is_file()
+    assert int(first[-1]["frames"]) == 1024
     (d / "eval-gap.json").unlink()
-    run(d, "budget.frames=512", "logger=csv", "resume=auto", "evaluation.envs=[gap]", "evaluation.tolerances=[0.5]",
+    run(d, "budget.frames=600", "logger=csv", "resume=auto", "evaluation.envs=[gap]", "evaluation.tolerances=[0.5]",
         "budget.eval_episodes=1", "evaluation.workers=1")
     assert rows(d) == first  # nothing retrained
     assert (d / "eval-gap.json").is_file()  # but the missing evaluation was done

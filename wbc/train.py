@@ -173,7 +173,9 @@ def _train(cfg: dict, run_dir: Path) -> dict:
         if state["config"]["env"]["id"] != cfg["env"]["id"] or _reward_with_defaults(state["config"]["reward"]) != \
                 _reward_with_defaults(cfg["reward"]):
             raise ValueError(f"resume: {latest} was trained with a different env or reward")
-        if int(state["frames"]) > total_frames:
+        # training stops at the first whole batch at or past budget.frames, so a finished run may hold up to one
+        # batch more than the budget; only more than that means the budget was lowered
+        if int(state["frames"]) >= total_frames + frames_per_batch:
             raise ValueError(f"resume: {latest} already has {state['frames']} frames > budget.frames={total_frames}")
         actor_critic.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
