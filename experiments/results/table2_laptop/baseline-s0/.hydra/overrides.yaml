@@ -1,0 +1,7 @@
+- +experiment=table2_gap
+- budget=laptop
+- reward=baseline
+- seed=0
+- budget.num_workers=1
+- budget.sims_per_worker=16
+- progress=false
