@@ -179,7 +179,9 @@ def check(cfg) -> str | None:
         return f"agent.lr_schedule={cfg.agent.lr_schedule!r} not in (piecewise, constant)"
     if cfg.device not in ("auto", "cpu", "cuda"):
         return f"device={cfg.device!r} not in (auto, cpu, cuda)"
-    for key, choices in (("env.lidar.backend", ("analytic", "bullet")), ("reward.path_progress", ("polyline", "geodesic")),
+    from wbc.planning.hpf import PATH_PROGRESS
+
+    for key, choices in (("env.lidar.backend", ("analytic", "bullet")), ("reward.path_progress", PATH_PROGRESS),
                          ("reward.hold_distance_shape", ("linear", "quadratic"))):
         if _get(cfg, key) not in choices:
             return f"{key}={_get(cfg, key)!r} not in ({', '.join(choices)})"

@@ -16,7 +16,7 @@ from typing import Any, Mapping
 import gymnasium as gym
 import numpy as np
 
-from wbc.planning.hpf import HPFPlanner, Path
+from wbc.planning.hpf import PATH_PROGRESS, HPFPlanner, Path
 from wbc.rewards.reward_fn import RewardFn, load_preset
 from wbc.rewards.terms import StepContext
 from wbc.sim import scenes
@@ -108,8 +108,8 @@ class WBCEnv(gym.Env):
         if self.hold_shape not in ("linear", "quadratic"):
             raise ValueError(f"hold_distance_shape: {self.hold_shape!r} not in ('linear', 'quadratic')")
         self.path_progress = path_progress or preset.get("path_progress", "polyline")
-        if self.path_progress not in ("polyline", "geodesic"):
-            raise ValueError(f"path_progress: {self.path_progress!r} not in ('polyline', 'geodesic')")
+        if self.path_progress not in PATH_PROGRESS:
+            raise ValueError(f"path_progress: {self.path_progress!r} not in {PATH_PROGRESS}")
         robot_kw = {k: preset[k] for k in ("joint_limit_mode", "clamp_mode", "clamp_eps_rad") if k in preset}
         robot_kw.update(robot_params or {})
         self.robot_p = _dataclass_from(RobotParams, robot_kw, "robot_params")

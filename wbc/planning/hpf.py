@@ -20,6 +20,7 @@ import scipy.sparse
 import scipy.sparse.csgraph
 import scipy.sparse.linalg
 
+PATH_PROGRESS = ("polyline", "geodesic")  # how d_pt is measured: reference polyline | GeodesicField
 OBSTACLE_VALUE = -3.0
 GOAL_VALUE = 1.0
 _NEIGHBOURS = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1) if (di, dj) != (0, 0)]
@@ -89,6 +90,14 @@ def prepare(grid: Grid, goal_xy: tuple[float, float], goal_clear_m: float = 0.2)
     return occ, (gi, gj)
 
 
+def _index_cells(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Number the True cells of `mask`: (index grid with -1 elsewhere, their i, their j, count)."""
+    idx = -np.ones(mask.shape, dtype=np.int64)
+    ii, jj = np.nonzero(mask)
+    idx[ii, jj] = np.arange(len(ii))
+    return idx, ii, jj, len(ii)
+
+
 def solve_potential(occ: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
     """Exact solution of phi = 8-neighbour mean on free cells, phi = -3 on obstacles, +1 at the goal."""
     nx, ny = occ.shape
@@ -96,12 +105,9 @@ def solve_potential(occ: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
     phi[goal] = GOAL_VALUE
     unknown = ~occ
     unknown[goal] = False
-    idx = -np.ones((nx, ny), dtype=np.int64)
-    n = int(unknown.sum())
+    idx, ii, jj, n = _index_cells(unknown)
     if n == 0:
         return phi
-    idx[unknown] = np.arange(n)
-    ii, jj = np.nonzero(unknown)
     rows, cols, vals = [np.arange(n)], [np.arange(n)], [np.full(n, 8.0)]
     rhs = np.zeros(n)
     for di, dj in _NEIGHBOURS:
@@ -208,27 +214,20 @@ class GeodesicField:
     """
 
     def __init__(self, grid: Grid, occ: np.ndarray, goal_cell: tuple[int, int], goal_xy: tuple[float, float]) -> None:
-        nx, ny = occ.shape
         free = ~occ
-        idx = -np.ones((nx, ny), dtype=np.int64)
-        n = int(free.sum())
-        idx[free] = np.arange(n)
-        ii, jj = np.nonzero(free)
+        idx, ii, jj, n = _index_cells(free)
         rows, cols, vals = [], [], []
         for di, dj in _NEIGHBOURS:
-            ni, nj = ii + di, jj + dj
-            ok = (ni >= 0) & (ni < nx) & (nj >= 0) & (nj < ny)
-            k = np.full(ii.shape, -1)
-            k[ok] = idx[ni[ok], nj[ok]]
-            ok &= k >= 0
-            rows.append(idx[ii[ok], jj[ok]])
+            k = idx[ii + di, jj + dj]  # free cells are never on the obstacle border, so neighbours are in range
+            ok = k >= 0
+            rows.append(np.arange(n)[ok])
             cols.append(k[ok])
             vals.append(np.full(int(ok.sum()), grid.h * math.hypot(di, dj)))
         graph = scipy.sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                                         shape=(n, n))
         d_free = scipy.sparse.csgraph.dijkstra(graph, directed=False, indices=int(idx[goal_cell]))
         gc = grid.center(*goal_cell)
-        self.dist = np.full((nx, ny), np.inf)
+        self.dist = np.full(occ.shape, np.inf)
         self.dist[free] = d_free + math.hypot(gc[0] - goal_xy[0], gc[1] - goal_xy[1])
         # nearest cell connected to the goal, for every cell (itself if it is)
         _, (ni, nj) = scipy.ndimage.distance_transform_edt(~np.isfinite(self.dist), return_indices=True)
@@ -299,7 +298,7 @@ class HPFPlanner:
     goal_clear_m: float = 0.2
     crop_margin_m: float = 1.0
     crop: bool = True
-    progress: str = "polyline"  # polyline (reference d_pt) | geodesic (GeodesicField)
+    progress: str = "polyline"  # one of PATH_PROGRESS
     fallbacks: int = 0  # paths finished by the shortest-path fallback
     disconnected: int = 0  # starts not connected to the goal: a straight segment is used
 
