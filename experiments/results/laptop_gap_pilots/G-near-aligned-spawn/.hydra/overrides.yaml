@@ -1,0 +1,9 @@
+- env=gap
+- reward=clamp
+- budget=laptop
+- seed=0
+- budget.num_workers=1
+- budget.sims_per_worker=16
+- progress=false
+- +env.scene.spawn_x_m=5.225
+- +env.scene.spawn_y_m=2.2
