@@ -21,6 +21,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import yaml  # noqa: E402
+from tables import PAPER  # noqa: E402  (experiments/ is sys.path[0] when this file runs as a script)
 
 COLOURS = {"baseline": "tab:blue", "clamp": "tab:red"}
 
@@ -95,7 +96,10 @@ def fig6(runs: list[Path], out: Path, name: str) -> list[Path]:
 
 
 def success_vs_tolerance(runs: list[Path], out: Path, name: str) -> Path | None:
-    series: dict[str, list[tuple[float, float]]] = {}
+    """Success rate against tolerance from each run's eval-corridor.json (sampled actions, 95 % Wilson bars), the
+    scripted controller where `<sweep>/scripted/eval-corridor.json` exists, and the paper's Table I (dashed)."""
+    series: dict[str, list[tuple[float, float, float, float]]] = {}
+    scripted: dict | None = None
     for run in runs:
         f = run / "eval-corridor.json"
         if not f.is_file():
@@ -103,13 +107,25 @@ def success_vs_tolerance(runs: list[Path], out: Path, name: str) -> Path | None:
         e = json.loads(f.read_text())
         reward, seed = _label(run)
         for tol, s in e["results"]["sampled"].items():
-            series.setdefault(f"{reward} {seed}", []).append((float(tol), s["success_rate"]))
+            series.setdefault(f"{reward} {seed}", []).append((float(tol), s["success_rate"], *s["wilson95"]))
+        sf = run.parent / "scripted" / "eval-corridor.json"
+        if scripted is None and sf.is_file():
+            scripted = json.loads(sf.read_text())
     if not series:
         return None
     fig, ax = plt.subplots(figsize=(6, 4))
     for label, pts in sorted(series.items()):
         pts.sort()
-        ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", color=COLOURS.get(label.split()[0]), label=label)
+        x, y = [p[0] for p in pts], [p[1] for p in pts]
+        err = [[max(0.0, p[1] - p[2]) for p in pts], [max(0.0, p[3] - p[1]) for p in pts]]  # float round-off at 0 and 1
+        ax.errorbar(x, y, yerr=err, fmt="o-", capsize=3, color=COLOURS.get(label.split()[0]), label=label)
+    if scripted is not None:
+        pts = sorted((float(t), s["success_rate"]) for t, s in scripted["results"]["scripted"].items())
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], "s:", color="tab:gray", label="scripted")
+    for reward, ref in PAPER["table1"].items():
+        pts = sorted((float(t), v) for t, v in ref.items())
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], "--", color=COLOURS.get(reward), alpha=0.6,
+                label=f"paper ({reward})")
     ax.set_xscale("log")
     ax.set_ylim(-0.02, 1.02)
     return _finish(fig, ax, "goal tolerance (m)", "success rate", "Corridor-env: success against tolerance",

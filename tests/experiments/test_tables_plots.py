@@ -68,6 +68,9 @@ def test_plots_written(tmp_path):
     sweep = tmp_path / "sweep"
     make_run(sweep, "clamp", 0, {"corridor": {"0.5": 0.9, "0.1": 0.2}}, env="corridor")
     make_run(sweep, "baseline", 0, {"corridor": {"0.5": 0.5, "0.1": 0.0}}, env="corridor")
+    (sweep / "scripted").mkdir()
+    (sweep / "scripted" / "eval-corridor.json").write_text(json.dumps(
+        {"env": "corridor", "results": {"scripted": {"0.5": _summary(0.7), "0.1": _summary(0.7)}}}))
     runs = plots.find_runs([sweep])
     assert len(runs) == 2
     out = tmp_path / "figs"

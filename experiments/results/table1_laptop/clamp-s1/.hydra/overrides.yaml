@@ -1,0 +1,7 @@
+- reward=clamp
+- seed=1
+- +experiment=table1_corridor
+- budget=laptop
+- progress=False
+- budget.num_workers=1
+- budget.sims_per_worker=16
