@@ -69,3 +69,36 @@ def test_learning_rate_schedule():
         assert learning_rate(p, AGENT) == pytest.approx(ref, rel=2e-3)
     assert learning_rate(0.5, {**AGENT, "lr_schedule": "constant"}) == 2.5e-4
     assert not math.isnan(learning_rate(0.005, AGENT))
+
+
+def test_ppo_steps_move_the_collectors_policy_towards_advantaged_actions(ac):
+    """The trainer's optimiser (over `loss.parameters()`) must update the very modules the collector samples from,
+    in the direction of the advantage: actions with bin 4 on dimension 0 get A = +1, all others A = -1."""
+    from wbc.agent.ppo import make_optimizer
+
+    n = 256
+    obs = torch.rand(n, 412)
+    td = TensorDict({"observation": obs}, batch_size=[n])
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):  # the collectors' default
+        ac.actor(td)
+    assert td["action"][:, 0].unique().numel() == 5  # one sample per row, not one action broadcast
+    td["advantage"] = torch.where(td["action"][:, :1] == 4, 1.0, -1.0)
+    td["value_target"] = torch.zeros(n, 1)
+    loss_fn, _ = make_loss(ac, AGENT)
+    opt = make_optimizer(loss_fn.parameters(), dict(AGENT, lr=1e-3, adam_eps=1e-5))
+
+    def p_bin4() -> float:
+        with torch.no_grad():
+            return torch.softmax(ac.actor(TensorDict({"observation": obs}, batch_size=[n]))["logits"][:, 0], -1)[
+                :, 4].mean().item()
+
+    before = p_bin4()
+    for _ in range(20):
+        out = loss_fn(td.clone())
+        opt.zero_grad()
+        (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).backward()
+        opt.step()
+    after = p_bin4()
+    assert 0.1 < before < 0.3  # about uniform over 5 bins at initialisation
+    # the clipped surrogate lets the ratio of an A > 0 sample grow to about 1 + clip (0.2) on a fixed batch
+    assert 1.15 * before < after < 1.6 * before, (before, after)
