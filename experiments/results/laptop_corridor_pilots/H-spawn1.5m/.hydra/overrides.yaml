@@ -1,0 +1,8 @@
+- env=corridor
+- reward=clamp
+- budget=laptop
+- seed=0
+- budget.num_workers=1
+- budget.sims_per_worker=16
+- progress=false
+- +env.scene.spawn_range_x_m=1.5

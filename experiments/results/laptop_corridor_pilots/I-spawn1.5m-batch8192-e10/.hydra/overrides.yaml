@@ -1,0 +1,11 @@
+- env=corridor
+- reward=clamp
+- budget=laptop
+- seed=0
+- budget.num_workers=2
+- budget.sims_per_worker=8
+- budget.steps_per_sim=512
+- budget.epochs=10
+- budget.minibatches=8
+- progress=false
+- +env.scene.spawn_range_x_m=1.5
