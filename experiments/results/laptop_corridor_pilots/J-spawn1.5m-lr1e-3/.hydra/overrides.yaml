@@ -1,0 +1,8 @@
+- env=corridor
+- reward=clamp
+- budget=laptop
+- seed=0
+- agent.lr=1e-3
+- agent.lr_schedule=constant
+- progress=false
+- +env.scene.spawn_range_x_m=1.5
