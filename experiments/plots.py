@@ -57,11 +57,14 @@ def running_mean(values: list[float], factor: float = 0.95) -> list[float]:
     return out
 
 
-def _finish(fig, ax, xlabel: str, ylabel: str, title: str, path: Path) -> Path:
+def _finish(fig, ax, xlabel: str, ylabel: str, title: str, path: Path, legend_outside: bool = False) -> Path:
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
-    ax.legend(fontsize=8)
+    if legend_outside:
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    else:
+        ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -113,7 +116,7 @@ def success_vs_tolerance(runs: list[Path], out: Path, name: str) -> Path | None:
             scripted = json.loads(sf.read_text())
     if not series:
         return None
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(7.5, 4))
     for label, pts in sorted(series.items()):
         pts.sort()
         x, y = [p[0] for p in pts], [p[1] for p in pts]
@@ -129,7 +132,7 @@ def success_vs_tolerance(runs: list[Path], out: Path, name: str) -> Path | None:
     ax.set_xscale("log")
     ax.set_ylim(-0.02, 1.02)
     return _finish(fig, ax, "goal tolerance (m)", "success rate", "Corridor-env: success against tolerance",
-                   out / f"success_vs_tolerance_{name}.png")
+                   out / f"success_vs_tolerance_{name}.png", legend_outside=True)
 
 
 def main() -> None:
