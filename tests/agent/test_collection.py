@@ -1,19 +1,31 @@
-import torch
-from torchrl.collectors import Collector
+from pathlib import Path
 
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from wbc import config as schema
 from wbc.agent.models import make_actor_critic
 from wbc.envs.batched import make_batched_env
+from wbc.train import _collector
+
+CONF = str(Path(__file__).resolve().parents[2] / "conf")
 
 
 def test_collector_samples_an_action_per_sim_and_step():
     """The trainer's collector must explore with independent samples: outside a collector TorchRL's actor returns
     the mode, and a near-uniform initial policy then gives every sim the same action."""
+    schema.register()
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = OmegaConf.to_container(compose(config_name="config", overrides=[
+            "budget=smoke", "budget.num_workers=1", "budget.sims_per_worker=4", "env.lidar.noise=false"]),
+            resolve=True)
     torch.manual_seed(0)
-    env = make_batched_env("wbc/Gap-v0", 4, {"lidar_params": {"noise": False}}, seed=0)
-    low, high = env.observation_spec["observation"].space.low[0], env.observation_spec["observation"].space.high[0]
-    ac = make_actor_critic(low, high)
-    collector = Collector(env, ac.actor, frames_per_batch=32, total_frames=32, split_trajs=False,
-                          auto_register_policy_transforms=False)
+    probe = make_batched_env(cfg["env"]["id"], 1)
+    sim = probe.sims[0]
+    ac = make_actor_critic(sim.obs_norm_low, sim.obs_norm_high)  # as the trainer builds it
+    probe.close()
+    collector = _collector(cfg, ac.actor, frames_per_batch=32, total_frames=32, seed=0)
     batch = next(iter(collector))
     collector.shutdown()
     actions = batch["action"]  # [4 sims, 8 steps, 5]
