@@ -61,10 +61,7 @@ def _finish(fig, ax, xlabel: str, ylabel: str, title: str, path: Path, legend_ou
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
-    if legend_outside:
-        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0))
-    else:
-        ax.legend(fontsize=8)
+    ax.legend(fontsize=8, **({"loc": "upper left", "bbox_to_anchor": (1.02, 1.0)} if legend_outside else {}))
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -124,10 +121,9 @@ def success_vs_tolerance(runs: list[Path], out: Path, name: str) -> Path | None:
         ax.errorbar(x, y, yerr=err, fmt="o-", capsize=3, color=COLOURS.get(label.split()[0]), label=label)
     if scripted is not None:
         pts = sorted((float(t), s["success_rate"]) for t, s in scripted["results"]["scripted"].items())
-        ax.plot([p[0] for p in pts], [p[1] for p in pts], "s:", color="tab:gray", label="scripted")
+        ax.plot(*zip(*pts), "s:", color="tab:gray", label="scripted")
     for reward, ref in PAPER["table1"].items():
-        pts = sorted((float(t), v) for t, v in ref.items())
-        ax.plot([p[0] for p in pts], [p[1] for p in pts], "--", color=COLOURS.get(reward), alpha=0.6,
+        ax.plot(*zip(*sorted((float(t), v) for t, v in ref.items())), "--", color=COLOURS.get(reward), alpha=0.6,
                 label=f"paper ({reward})")
     ax.set_xscale("log")
     ax.set_ylim(-0.02, 1.02)
