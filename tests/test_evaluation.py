@@ -5,7 +5,7 @@ import sys
 import pytest
 import torch
 
-from wbc.agent.models import make_actor_critic
+from wbc.agent.models import actor_critic_for
 from wbc.confio import load_option
 from wbc.evaluation import evaluate, eval_env_kwargs, wilson_interval, write_eval
 
@@ -28,16 +28,20 @@ def test_scripted_evaluation_summary():
     assert s["mean_episode_time_s"] > 0
 
 
-@pytest.fixture
-def tiny_checkpoint(tmp_path):
+@pytest.fixture(params=["ppo", "ppo_fast"])
+def tiny_checkpoint(tmp_path, request):
+    """An untrained checkpoint as the trainer writes it, for the paper network and for the MLP preset (whose
+    running observation statistics must reach the evaluation through the state dict)."""
     torch.manual_seed(0)
     env_cfg, reward_cfg = load_option("env", "gap"), load_option("reward", "baseline")
+    agent = load_option("agent", request.param)
     from wbc.envs.wbc_env import WBCEnv
 
     sim = WBCEnv(scene="gap")
-    ac = make_actor_critic(sim.obs_norm_low, sim.obs_norm_high)
+    ac = actor_critic_for(sim, agent)
     sim.close()
-    cfg = {"env": env_cfg, "reward": reward_cfg, "budget": {"name": "smoke", "frames": 0}, "seed": 0}
+    ac.obs_norm.update(torch.randn(64, 412) * 2 + 1)
+    cfg = {"env": env_cfg, "reward": reward_cfg, "agent": agent, "budget": {"name": "smoke", "frames": 0}, "seed": 0}
     path = tmp_path / "run" / "checkpoints" / "latest.pt"
     path.parent.mkdir(parents=True)
     torch.save({"model": ac.module.state_dict(), "config": cfg, "frames": 0, "iteration": 0}, path)

@@ -84,6 +84,14 @@ class AgentCfg:
     minibatches: int = 8
     normalize_advantage: bool = True
     recompute_gae_each_epoch: bool = False
+    net: str = "paper"
+    mlp_hidden: List[int] = field(default_factory=lambda: [64, 64])
+    init: str = "default"
+    obs_norm: str = "box"
+    obs_clip: float = 10.0
+    reward_norm: str = "none"
+    reward_clip: float = 10.0
+    precision: str = "fp32"
 
 
 @dataclass
@@ -133,6 +141,9 @@ class Config:
     torch_threads: int = 1
 
 
+PRECISIONS = ("fp32", "bf16", "auto")  # auto: bf16 where the learner device supports it fast, else fp32
+
+
 def register() -> None:
     ConfigStore.instance().store(name="schema", node=Config)
 
@@ -152,7 +163,7 @@ def _get(cfg, key: str):
 def check(cfg) -> str | None:
     """First problem with the composed config, as one line naming the key; None if it is fine."""
     for key in ("agent.lr", "agent.lr_end", "agent.clip_epsilon", "agent.gae_lambda", "agent.adam_eps",
-                "agent.max_grad_norm", "agent.epochs", "agent.minibatches", "budget.frames", "budget.num_workers",
+                "agent.max_grad_norm", "agent.epochs", "agent.minibatches", "agent.obs_clip", "agent.reward_clip", "budget.frames", "budget.num_workers",
                 "budget.sims_per_worker", "budget.steps_per_sim", "adr.tolerance_start_m", "adr.tolerance_end_m",
                 "adr.steps", "adr.window", "env.timeout_s", "checkpoint_every", "reward.hold_time_s", "torch_threads", "budget.eval_episodes",
                 "evaluation.workers"):
@@ -177,6 +188,14 @@ def check(cfg) -> str | None:
         return f"adr.grow_at={cfg.adr.grow_at} must be < adr.shrink_at={cfg.adr.shrink_at}"
     if cfg.agent.lr_schedule not in ("piecewise", "constant"):
         return f"agent.lr_schedule={cfg.agent.lr_schedule!r} not in (piecewise, constant)"
+    from wbc.agent.models import INITS, NETS, OBS_NORMS
+
+    for key, choices in (("agent.net", NETS), ("agent.obs_norm", OBS_NORMS), ("agent.init", INITS),
+                         ("agent.reward_norm", ("none", "running")), ("agent.precision", PRECISIONS)):
+        if _get(cfg, key) not in choices:
+            return f"{key}={_get(cfg, key)!r} not in ({', '.join(choices)})"
+    if not cfg.agent.mlp_hidden or any(h < 1 for h in cfg.agent.mlp_hidden):
+        return f"agent.mlp_hidden={list(cfg.agent.mlp_hidden)} must be a non-empty list of positive sizes"
     if cfg.device not in ("auto", "cpu", "cuda"):
         return f"device={cfg.device!r} not in (auto, cpu, cuda)"
     from wbc.planning.hpf import PATH_PROGRESS

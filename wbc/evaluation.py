@@ -61,25 +61,13 @@ class EvalJob:
 def _load_policy(checkpoint: str, sim):
     import torch
 
-    from wbc.agent.models import make_actor_critic
+    from wbc.agent.models import actor_critic_for
 
     state = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    ac = make_actor_critic(sim.obs_norm_low, sim.obs_norm_high, n_dims=len(sim.action_space.nvec),
-                           n_bins=int(sim.action_space.nvec[0]))
+    ac = actor_critic_for(sim, state["config"]["agent"])
     ac.module.load_state_dict(state["model"])
     ac.module.eval()
     return ac
-
-
-def _logits_fn(ac):
-    """obs [N, 412] -> logits [N, dims, bins], straight through the nn modules (no TensorDict per step)."""
-    trunk = ac.module.module[0].module  # the shared trunk
-    policy_head = ac.module.get_policy_head()[0].module
-
-    def f(obs):
-        return policy_head(trunk(obs))
-
-    return f
 
 
 def run_job(job: EvalJob) -> list[EpisodeResult]:
@@ -99,7 +87,7 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
 
         ctrls = [make_controller(e) for e in envs]
     else:
-        logits_fn = _logits_fn(_load_policy(job.checkpoint, envs[0]))
+        logits_fn = _load_policy(job.checkpoint, envs[0]).logits
     queue = list(job.seeds)
     active: list[dict | None] = [None] * n_par
     obs = np.zeros((n_par,) + envs[0].observation_space.shape, dtype=np.float32)

@@ -7,6 +7,7 @@ plots/. It resumes from run_dir/checkpoints/latest.pt when `resume` is set.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import logging
 import math
@@ -21,8 +22,9 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacem
 from torchrl.envs import EnvCreator
 from tqdm import tqdm
 
-from wbc.agent.models import make_actor_critic
-from wbc.agent.ppo import learning_rate, make_loss, make_optimizer
+from wbc.agent.models import actor_critic_for
+from wbc.agent.ppo import learning_rate, make_loss, make_optimizer, pick_precision
+from wbc.agent.reward_scaling import RewardScaler
 from wbc.curriculum.adr import ToleranceADR
 from wbc.envs.batched import make_batched_env
 from wbc.envs.wbc_env import TERMINATIONS, WBCEnv
@@ -154,13 +156,16 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     probe = make_batched_env(cfg["env"]["id"], 1, env_kwargs(cfg))
     sim = probe.sims[0]
     term_names = list(probe.term_names)
-    ac = make_actor_critic(sim.obs_norm_low, sim.obs_norm_high, n_dims=len(sim.action_space.nvec),
-                           n_bins=int(sim.action_space.nvec[0]))
+    ac = actor_critic_for(sim, agent)
     probe.close()
     actor_critic = ac.module.to(device)
     actor = ac.actor
     loss_fn, gae = make_loss(ac, agent)
     optimizer = make_optimizer(loss_fn.parameters(), agent)
+    reward_scaler = RewardScaler(agent["gamma"], agent["reward_clip"]) if agent["reward_norm"] == "running" else None
+    autocast_dtype = pick_precision(agent["precision"], device)
+    learner_precision = (partial(torch.autocast, device.type, dtype=autocast_dtype) if autocast_dtype is not None
+                         else contextlib.nullcontext)
     a = cfg["adr"]
     adr = ToleranceADR(a["tolerance_start_m"], a["tolerance_end_m"], a["steps"], a["shrink_at"], a["grow_at"],
                        a["window"], num_sims=num_sims, enabled=a["enabled"])
@@ -180,6 +185,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
         actor_critic.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         adr.load_state_dict(state["adr"])
+        if reward_scaler is not None:
+            reward_scaler.load_state_dict(state["reward_scaler"])
         torch.set_rng_state(state["torch_rng"])
         frames, iteration, wandb_id = int(state["frames"]), int(state["iteration"]), state.get("wandb_id")
         log.info("resumed from %s at iteration %d, %d frames", latest, iteration, frames)
@@ -224,6 +231,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
             for group in optimizer.param_groups:
                 group["lr"] = lr
             batch = batch.to(device)
+            if reward_scaler is not None:  # the learner's rewards only; episode statistics stay unscaled
+                batch["next", "reward"] = reward_scaler(batch["next", "reward"], batch["next", "done"])
             sums: dict[str, float] = {}
             n_updates = 0
             for epoch in range(epochs):
@@ -233,7 +242,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
                     buffer.empty()
                     buffer.extend(batch.reshape(-1))
                 for _ in range(minibatches):
-                    out = loss_fn(buffer.sample())
+                    with learner_precision():
+                        out = loss_fn(buffer.sample())
                     loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                     optimizer.zero_grad(set_to_none=True)
                     loss.backward()
@@ -244,6 +254,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
                               "clip_fraction", "explained_variance"):
                         sums[k] = sums.get(k, 0.0) + float(out[k].detach().mean())
                     sums["grad_norm"] = sums.get("grad_norm", 0.0) + float(grad_norm)
+            # the batch was learned from with the statistics it was collected with; the next one sees it too
+            ac.obs_norm.update(batch["observation"])
             if policy is not actor:
                 TensorDict.from_module(actor).data.to("cpu").to_module(policy)
             collector.update_policy_weights_()
@@ -273,7 +285,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
             state = {"version": CHECKPOINT_VERSION, "model": actor_critic.state_dict(),
                      "optimizer": optimizer.state_dict(), "adr": adr.state_dict(), "frames": frames,
                      "iteration": iteration, "torch_rng": torch.get_rng_state(), "config": cfg,
-                     "wandb_id": wandb_run.id if wandb_run else None}
+                     "wandb_id": wandb_run.id if wandb_run else None,
+                     "reward_scaler": reward_scaler.state_dict() if reward_scaler is not None else None}
             atomic_torch_save(state, run_dir / "checkpoints" / "latest.pt")
             if iteration % cfg["checkpoint_every"] == 0:
                 atomic_torch_save(state, run_dir / "checkpoints" / f"iter_{iteration:06d}.pt")

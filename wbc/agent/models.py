@@ -1,13 +1,21 @@
-"""The reference policy network (SPEC §7.1) as TorchRL modules.
+"""Actor-critic networks as TorchRL modules: the reference network (SPEC §7.1) and a small-MLP alternative.
 
-Scan block (shared by front and rear scans) -> scan fusion -> combination block with the proprioceptive inputs ->
-a policy head with 5 x 5 logits (one categorical per action dimension) and a value head. Leaky ReLU (slope 0.2)
-everywhere, 'valid' convolutions with stride 1. 367,182 parameters with biases, as counted from the layer sizes.
-Inputs are normalised inside the network with the env's Box bounds (SPEC §2): o_n = (o - (hi + lo)/2) / (hi - lo).
+`net="paper"` (the reference): scan block (shared by front and rear scans) -> scan fusion -> combination block with
+the proprioceptive inputs -> a policy head with 5 x 5 logits (one categorical per action dimension) and a value
+head. Leaky ReLU (slope 0.2) everywhere, 'valid' convolutions with stride 1. 367,182 parameters with biases, as
+counted from the layer sizes.
+
+`net="mlp"`: separate policy and value MLPs (default 64 x 64, tanh) on the whole 412-vector, the layout of
+Stable-Baselines3's `MlpPolicy`, which learns Gap-env in ~2M frames here (docs/training.md).
+
+Observations are normalised inside the network, so checkpoints carry the statistics and evaluation needs nothing
+else: `obs_norm="box"` with the env's Box bounds (SPEC §2): o_n = (o - (hi + lo)/2) / (hi - lo); `obs_norm="running"`
+with a running mean and variance that the trainer updates from each collected batch (clipped at +-`obs_clip`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -15,6 +23,8 @@ from tensordict.nn import TensorDictModule
 from torch import distributions as D
 from torch import nn
 from torchrl.modules import ActorValueOperator, ProbabilisticActor, ValueOperator
+
+from wbc.agent.running import merge_moments
 
 N_SCAN = 201
 N_PROPRIO = 10  # goal (3) + base velocity (3) + q (2) + dq (2)
@@ -64,20 +74,66 @@ class ScanBlock(nn.Module):
         return self.dense(self.conv(scan.unsqueeze(-2)))
 
 
-class Trunk(nn.Module):
-    """Observation [..., 412] -> 32 features shared by the policy and value heads."""
+class BoxNorm(nn.Module):
+    """o_n = (o - (hi + lo) / 2) / (hi - lo) with the env's fixed observation bounds (SPEC §2, the reference)."""
 
-    def __init__(self, obs_low: torch.Tensor, obs_high: torch.Tensor, cfg: NetConfig = NetConfig()) -> None:
+    def __init__(self, obs_low: torch.Tensor, obs_high: torch.Tensor) -> None:
         super().__init__()
         self.register_buffer("obs_mid", (obs_high + obs_low) / 2)
         self.register_buffer("obs_range", obs_high - obs_low)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return (obs - self.obs_mid) / self.obs_range
+
+    def update(self, obs: torch.Tensor) -> None:
+        """Fixed bounds: nothing to learn."""
+
+
+class RunningNorm(nn.Module):
+    """o_n = clip((o - mean) / sqrt(var + eps), -clip, clip) with running statistics over every observation seen.
+
+    Stable-Baselines3's `VecNormalize` semantics (its `RunningMeanStd`: count starts at eps, batches merged with
+    Chan's parallel formula), but updated by the trainer once per batch after the PPO epochs, so that the batch is
+    learned from with the statistics it was collected with (stored log-probs stay exact)."""
+
+    def __init__(self, dim: int, clip: float, eps: float = 1e-8) -> None:
+        super().__init__()
+        self.clip, self.eps = clip, eps
+        self.register_buffer("mean", torch.zeros(dim, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(dim, dtype=torch.float64))
+        self.register_buffer("count", torch.tensor(1e-4, dtype=torch.float64))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        mean, std = self.mean.to(obs.dtype), torch.sqrt(self.var + self.eps).to(obs.dtype)
+        return ((obs - mean) / std).clamp(-self.clip, self.clip)
+
+    @torch.no_grad()
+    def update(self, obs: torch.Tensor) -> None:
+        mean, var, count = merge_moments(self.mean, self.var, self.count, obs.reshape(-1, obs.shape[-1]))
+        self.mean.copy_(mean)
+        self.var.copy_(var)
+        self.count.copy_(count)
+
+
+class Trunk(nn.Module):
+    """Observation [..., 412] -> 32 features shared by the policy and value heads (the reference network)."""
+
+    def __init__(self, norm: nn.Module, cfg: NetConfig = NetConfig()) -> None:
+        super().__init__()
+        self.norm = norm
         self.scan = ScanBlock(cfg)
         self.fusion = _mlp([2 * self.scan.out_dim, *cfg.fusion], cfg.leaky_slope)
         self.combination = _mlp([cfg.fusion[-1] + N_PROPRIO, *cfg.combination], cfg.leaky_slope)
         self.out_dim = cfg.combination[-1]
 
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        for name in ("obs_mid", "obs_range"):  # checkpoints written before the normaliser was its own module
+            if prefix + name in state_dict:
+                state_dict[prefix + "norm." + name] = state_dict.pop(prefix + name)
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        o = (obs - self.obs_mid) / self.obs_range
+        o = self.norm(obs)
         batch = o.shape[:-1]
         flat = o.reshape(-1, o.shape[-1])
         front, rear = flat[:, N_PROPRIO:N_PROPRIO + N_SCAN], flat[:, N_PROPRIO + N_SCAN:]
@@ -87,14 +143,50 @@ class Trunk(nn.Module):
         return out.reshape(*batch, -1)
 
 
+class Float32Out(nn.Module):
+    """Runs `net` and returns float32: under bf16 autocast the distribution and the losses stay in fp32."""
+
+    def __init__(self, net: nn.Module) -> None:
+        super().__init__()
+        self.net = net
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        for key in [k for k in state_dict if k.startswith(prefix) and not k.startswith(prefix + "net.")]:
+            state_dict[prefix + "net." + key[len(prefix):]] = state_dict.pop(key)  # checkpoints from before the wrapper
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x).float()
+
+
 class PolicyHead(nn.Module):
-    def __init__(self, in_dim: int, n_dims: int, n_bins: int, cfg: NetConfig = NetConfig()) -> None:
+    """features -> logits [..., n_dims, n_bins] (float32)."""
+
+    def __init__(self, net: nn.Module, n_dims: int, n_bins: int) -> None:
         super().__init__()
         self.n_dims, self.n_bins = n_dims, n_bins
-        self.net = _mlp([in_dim, *cfg.policy_head, n_dims * n_bins], cfg.leaky_slope, last_activation=False)
+        self.net = net
 
     def forward(self, h: torch.Tensor) -> torch.Tensor:
-        return self.net(h).unflatten(-1, (self.n_dims, self.n_bins))
+        return self.net(h).float().unflatten(-1, (self.n_dims, self.n_bins))
+
+
+def _tanh_mlp(sizes: list[int]) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+        layers.append(nn.Linear(a, b))
+        if i < len(sizes) - 2:
+            layers.append(nn.Tanh())
+    return nn.Sequential(*layers)
+
+
+def orthogonal_init(net: nn.Sequential, out_gain: float) -> None:
+    """Orthogonal weights (gain sqrt(2) for hidden layers, `out_gain` for the last), zero biases: the init of
+    Stable-Baselines3's and CleanRL's PPO (0.01 for the policy output, 1 for the value output)."""
+    linears = [m for m in net.modules() if isinstance(m, nn.Linear)]
+    for i, m in enumerate(linears):
+        nn.init.orthogonal_(m.weight, gain=out_gain if i == len(linears) - 1 else math.sqrt(2))
+        nn.init.zeros_(m.bias)
 
 
 class MultiCategorical(D.Independent):
@@ -114,33 +206,74 @@ class MultiCategorical(D.Independent):
 
 @dataclass
 class ActorCritic:
-    """The modules of one shared-trunk actor-critic.
+    """The modules of one actor-critic.
 
-    `actor` (trunk -> "hidden" -> "logits" -> action) and `critic` (trunk -> "state_value") share the trunk's
-    parameters. `value_head` reads "hidden" only: inside ClipPPOLoss the actor has just written "hidden" into the
-    same tensordict, so the loss evaluates the trunk once instead of twice (half the learner time; gradients equal
-    to the two-pass loss, tests/agent). GAE, which has no actor pass, uses the full `critic`.
+    `actor` (common -> "hidden" -> "logits" -> action) and `critic` (common -> "state_value") share the common
+    module: the paper's trunk, or for `net="mlp"` only the normaliser ("hidden" is the normalised observation).
+    `value_head` reads "hidden" only: inside ClipPPOLoss the actor has just written "hidden" into the same
+    tensordict, so the loss evaluates the common module once instead of twice (half the learner time; gradients
+    equal to the two-pass loss, tests/agent). GAE, which has no actor pass, uses the full `critic`.
     """
 
     module: ActorValueOperator
     actor: ProbabilisticActor
     critic: ValueOperator
     value_head: ValueOperator
+    obs_norm: nn.Module
+    common_net: nn.Module
+    policy_net: nn.Module
 
     def parameters(self):
         return self.module.parameters()
 
+    def logits(self, obs: torch.Tensor) -> torch.Tensor:
+        """obs [N, 412] -> logits [N, dims, bins] straight through the nn modules (no TensorDict per step)."""
+        return self.policy_net(self.common_net(obs))
 
-def make_actor_critic(obs_low, obs_high, n_dims: int = 5, n_bins: int = 5, cfg: NetConfig = NetConfig()
-                      ) -> ActorCritic:
-    """Shared trunk ("hidden"), a ProbabilisticActor over "logits" (one categorical per dimension), a value head."""
-    trunk = Trunk(torch.as_tensor(obs_low, dtype=torch.float32), torch.as_tensor(obs_high, dtype=torch.float32), cfg)
-    common = TensorDictModule(trunk, in_keys=["observation"], out_keys=["hidden"])
-    policy = ProbabilisticActor(
-        TensorDictModule(PolicyHead(trunk.out_dim, n_dims, n_bins, cfg), in_keys=["hidden"], out_keys=["logits"]),
-        in_keys=["logits"], distribution_class=MultiCategorical, return_log_prob=True)
-    value = ValueOperator(_mlp([trunk.out_dim, *cfg.value_head, 1], cfg.leaky_slope, last_activation=False),
-                          in_keys=["hidden"])
+
+NETS = ("paper", "mlp")
+OBS_NORMS = ("box", "running")
+INITS = ("default", "orthogonal")
+
+
+def make_actor_critic(obs_low, obs_high, n_dims: int = 5, n_bins: int = 5, cfg: NetConfig = NetConfig(), *,
+                      net: str = "paper", obs_norm: str = "box", init: str = "default", obs_clip: float = 10.0,
+                      mlp_hidden: tuple[int, ...] = (64, 64)) -> ActorCritic:
+    """Common module ("hidden"), a ProbabilisticActor over "logits" (one categorical per dimension), a value head.
+
+    The defaults are the reference's network (SPEC §7.1) on Box-normalised inputs with PyTorch's default init."""
+    low = torch.as_tensor(obs_low, dtype=torch.float32)
+    high = torch.as_tensor(obs_high, dtype=torch.float32)
+    norm = BoxNorm(low, high) if obs_norm == "box" else RunningNorm(low.shape[-1], obs_clip)
+    n_out = n_dims * n_bins
+    if net == "paper":
+        common_net: nn.Module = Trunk(norm, cfg)
+        policy_mlp = _mlp([common_net.out_dim, *cfg.policy_head, n_out], cfg.leaky_slope, last_activation=False)
+        value_mlp = _mlp([common_net.out_dim, *cfg.value_head, 1], cfg.leaky_slope, last_activation=False)
+    else:
+        common_net = norm
+        policy_mlp = _tanh_mlp([low.shape[-1], *mlp_hidden, n_out])
+        value_mlp = _tanh_mlp([low.shape[-1], *mlp_hidden, 1])
+    if init == "orthogonal":
+        for m in (common_net.modules() if net == "paper" else ()):
+            if isinstance(m, (nn.Linear, nn.Conv1d)):
+                nn.init.orthogonal_(m.weight, gain=math.sqrt(2))
+                nn.init.zeros_(m.bias)
+        orthogonal_init(policy_mlp, 0.01)
+        orthogonal_init(value_mlp, 1.0)
+    common = TensorDictModule(common_net, in_keys=["observation"], out_keys=["hidden"])
+    policy_net = PolicyHead(policy_mlp, n_dims, n_bins)
+    policy = ProbabilisticActor(TensorDictModule(policy_net, in_keys=["hidden"], out_keys=["logits"]),
+                                in_keys=["logits"], distribution_class=MultiCategorical, return_log_prob=True)
+    value = ValueOperator(Float32Out(value_mlp), in_keys=["hidden"])
     module = ActorValueOperator(common, policy, value)
     return ActorCritic(module, module.get_policy_operator(), module.get_value_operator(),
-                       ValueOperator(module.get_value_head().module, in_keys=["hidden"]))
+                       ValueOperator(module.get_value_head().module, in_keys=["hidden"]), norm, common_net, policy_net)
+
+
+def actor_critic_for(sim, agent: dict) -> ActorCritic:
+    """The one "probe env -> network" constructor: the `agent` config's network for a `wbc` sim's spaces."""
+    return make_actor_critic(sim.obs_norm_low, sim.obs_norm_high, n_dims=len(sim.action_space.nvec),
+                             n_bins=int(sim.action_space.nvec[0]), net=agent.get("net", "paper"),
+                             obs_norm=agent.get("obs_norm", "box"), init=agent.get("init", "default"),
+                             obs_clip=agent.get("obs_clip", 10.0), mlp_hidden=tuple(agent.get("mlp_hidden", (64, 64))))

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import logging
 from typing import Mapping
 
 import torch
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
+
+log = logging.getLogger("wbc.ppo")
 
 
 def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
@@ -25,6 +28,30 @@ def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
     )
     gae = GAE(gamma=agent["gamma"], lmbda=agent["gae_lambda"], value_network=ac.critic, average_gae=False)
     return loss, gae
+
+
+def pick_precision(precision: str, device: torch.device) -> torch.dtype | None:
+    """The learner's autocast dtype: None (fp32) or torch.bfloat16. `auto` takes bf16 on CUDA and on CPUs with
+    native bf16 matmuls (AMX or AVX-512 bf16, as oneDNN reports them), else fp32 with a log line."""
+    if precision == "fp32":
+        return None
+    if precision == "bf16":
+        return torch.bfloat16
+    if device.type == "cuda":
+        return torch.bfloat16
+    if _cpu_has_fast_bf16():
+        return torch.bfloat16
+    log.info("agent.precision=auto: this CPU has no native bf16 matmuls, the learner runs in fp32")
+    return None
+
+
+def _cpu_has_fast_bf16() -> bool:
+    caps = getattr(torch.backends.cpu, "get_cpu_capability", lambda: "")()
+    try:
+        flags = open("/proc/cpuinfo").read()
+    except OSError:
+        flags = ""
+    return "amx_bf16" in flags or "avx512_bf16" in flags or caps == "AVX512_BF16"
 
 
 def make_optimizer(params, agent: Mapping) -> torch.optim.Adam:

@@ -1,0 +1,266 @@
+"""wbc.train against Stable-Baselines3's PPO on the same env, tolerance and frame budget (issue 12).
+
+    python experiments/compare_sb3.py --learner sb3 --seeds 0 1 2            # SB3 runs (resumable)
+    python experiments/compare_sb3.py --learner wbc --seeds 0 1 2            # wbc.run with --preset (resume=auto)
+    python experiments/compare_sb3.py --report                               # JSON + figure from what exists
+
+Each run lives in <root>/<learner>-s<seed>/ with an episodes.csv (one row per finished episode: the global frame it
+ended at, success, return, length). The report bins each run's episodes into windows of `--window` frames and
+writes `<out>.json` ({"env", "frames_budget", "window", "wbc": [per seed], "sb3": [per seed]}) and `<out>.png`
+(success rate and return against frames, both learners). SB3 is an optional extra (`pip install -e .[sb3]`); it is
+imported only here.
+
+SB3's settings are the ones that learned Gap-env on this machine (issue 12): 16 envs in a DummyVecEnv under
+VecMonitor + VecNormalize(gamma=0.99), MlpPolicy (64 x 64 tanh, separate policy and value nets, orthogonal init),
+n_steps 128, batch 512, 10 epochs, gamma 0.99, lambda 0.95, the paper's entropy coefficient, lr 2.5e-4.
+Both learners build their envs from the same `conf/env` and `conf/reward` options (wbc.train.env_kwargs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path("outputs/compare_sb3_gap")
+SB3_CHECKPOINT_FRAMES = 100_000  # SB3 model + normalisation statistics saved this often (resume point)
+
+
+def env_setup(env: str, reward: str, tolerance_m: float) -> tuple[str, dict]:
+    """(gymnasium id, kwargs) exactly as wbc.train builds one sim for `env=<env> reward=<reward> adr=fixed`."""
+    from wbc.confio import load_option
+    from wbc.train import env_kwargs
+
+    env_cfg = load_option("env", env)
+    cfg = {"env": env_cfg, "reward": load_option("reward", reward), "adr": {"tolerance_start_m": tolerance_m}}
+    return env_cfg["id"], env_kwargs(cfg)
+
+
+# ------------------------------------------------------------------------------------------------ SB3 side
+def run_sb3(run_dir: Path, env: str, reward: str, tolerance_m: float, frames: int, seed: int, n_envs: int) -> None:
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
+
+    import wbc  # noqa: F401  (registers the ids)
+
+    torch.set_num_threads(1)
+    env_id, kwargs = env_setup(env, reward, tolerance_m)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    model_path, norm_path = run_dir / "model.zip", run_dir / "vecnormalize.pkl"
+
+    def make():
+        return gym.make(env_id, disable_env_checker=True, **kwargs)
+
+    # PPO(seed=...) seeds the vector env: env i resets with seed + i
+    venv = VecMonitor(DummyVecEnv([make] * n_envs), info_keywords=("is_success",))
+    resumed = model_path.is_file() and norm_path.is_file()
+    if resumed:
+        venv = VecNormalize.load(str(norm_path), venv)
+        model = PPO.load(str(model_path), env=venv, device="cpu")
+    else:
+        venv = VecNormalize(venv, gamma=0.99)
+        model = PPO("MlpPolicy", venv, n_steps=128, batch_size=512, n_epochs=10, gamma=0.99, gae_lambda=0.95,
+                    ent_coef=0.003760312514286235, learning_rate=2.5e-4, clip_range=0.2, vf_coef=0.5,
+                    max_grad_norm=0.5, seed=seed, device="cpu", verbose=0)
+    episodes = run_dir / "episodes.csv"
+    done_frames = model.num_timesteps
+    if resumed:  # drop episodes logged after the checkpoint (they are collected again)
+        _truncate_csv(episodes, done_frames)
+    new_file = not episodes.is_file()
+    fh = open(episodes, "a", newline="")
+    writer = csv.DictWriter(fh, fieldnames=["frame", "success", "return", "length", "wall_s"])
+    if new_file:
+        writer.writeheader()
+    t0 = time.perf_counter()
+    wall_before = _last_wall(episodes)
+
+    class Log(BaseCallback):
+        def _on_step(self) -> bool:
+            for i, info in enumerate(self.locals["infos"]):
+                ep = info.get("episode")
+                if ep is not None:
+                    writer.writerow({"frame": self.num_timesteps - n_envs + i + 1,
+                                     "success": int(bool(ep.get("is_success", False))), "return": float(ep["r"]),
+                                     "length": int(ep["l"]), "wall_s": round(wall_before + time.perf_counter() - t0, 2)})
+            if self.num_timesteps % SB3_CHECKPOINT_FRAMES < n_envs:
+                fh.flush()
+                self.model.save(str(model_path))
+                venv.save(str(norm_path))
+            return True
+
+    model.learn(total_timesteps=frames - done_frames, callback=Log(), reset_num_timesteps=not resumed)
+    fh.close()
+    model.save(str(model_path))
+    venv.save(str(norm_path))
+    venv.close()
+
+
+def _truncate_csv(path: Path, frame: int) -> None:
+    if not path.is_file():
+        return
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=["frame", "success", "return", "length", "wall_s"])
+        w.writeheader()
+        w.writerows(r for r in rows if int(r["frame"]) <= frame)
+
+
+def _last_wall(path: Path) -> float:
+    if not path.is_file():
+        return 0.0
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    return float(rows[-1]["wall_s"]) if rows else 0.0
+
+
+# ------------------------------------------------------------------------------------------------ wbc side
+def run_wbc(run_dir: Path, env: str, reward: str, tolerance_m: float, frames: int, seed: int, preset: str,
+            extra: list[str]) -> None:
+    """wbc.run as a user would call it (fixed tolerance, budget=compare, resume=auto continues a stopped run)."""
+    cmd = [sys.executable, "-m", "wbc.run", f"env={env}", f"reward={reward}", f"agent={preset}", "adr=fixed",
+           f"adr.tolerance_start_m={tolerance_m}", "budget=compare", f"budget.frames={frames}", f"seed={seed}",
+           "logger=csv", "progress=false", "resume=auto", f"hydra.run.dir={run_dir}", *extra]
+    subprocess.run(cmd, check=True)
+
+
+# ------------------------------------------------------------------------------------------------ report
+def read_episodes(run_dir: Path) -> list[dict]:
+    with open(run_dir / "episodes.csv") as f:
+        return [{"frame": int(r["frame"]), "success": int(r["success"]), "return": float(r["return"])}
+                for r in csv.DictReader(f)]
+
+
+def windows(rows: list[dict], window: int, frames_budget: int) -> dict:
+    """Success rate and mean return of the episodes that ended in each window of `window` frames."""
+    edges = list(range(window, frames_budget + window, window))
+    out = {"frames": [], "success_rate": [], "return": [], "episodes": []}
+    for hi in edges:
+        ep = [r for r in rows if hi - window < r["frame"] <= hi]
+        if not ep and hi > max((r["frame"] for r in rows), default=0):
+            break
+        out["frames"].append(hi)
+        out["episodes"].append(len(ep))
+        out["success_rate"].append(sum(r["success"] for r in ep) / len(ep) if ep else None)
+        out["return"].append(float(np.mean([r["return"] for r in ep])) if ep else None)
+    return out
+
+
+def frames_to(curve: dict, level: float) -> int | None:
+    """First window end at which the windowed success rate reaches `level` (None: never)."""
+    for f, s in zip(curve["frames"], curve["success_rate"]):
+        if s is not None and s >= level:
+            return f
+    return None
+
+
+def run_fps(learner: str, run_dir: Path) -> float | None:
+    """Training frames per second of a run: wbc from metrics.csv (sum of collect + learn time), SB3 from the
+    episode log's wall clock."""
+    if learner == "wbc":
+        path = run_dir / "metrics.csv"
+        if not path.is_file():
+            return None
+        with open(path) as f:
+            rows = list(csv.DictReader(f))
+        secs = sum(float(r["time/collect_s"]) + float(r["time/learn_s"]) for r in rows)
+        return int(rows[-1]["frames"]) / secs if secs else None
+    with open(run_dir / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    return int(rows[-1]["frame"]) / float(rows[-1]["wall_s"]) if rows and float(rows[-1]["wall_s"]) > 0 else None
+
+
+def report(root: Path, out: Path, env: str, frames_budget: int, window: int) -> dict:
+    payload: dict = {"env": env, "frames_budget": frames_budget, "window": window}
+    for learner in ("wbc", "sb3"):
+        entries = []
+        for run_dir in sorted(root.glob(f"{learner}-s*")):
+            if not (run_dir / "episodes.csv").is_file():
+                continue
+            curve = windows(read_episodes(run_dir), window, frames_budget)
+            entries.append({"seed": int(run_dir.name.split("-s")[-1]), **curve,
+                            "frames_to_50": frames_to(curve, 0.5), "frames_to_90": frames_to(curve, 0.9),
+                            "fps": run_fps(learner, run_dir)})
+        payload[learner] = entries
+    for learner in ("wbc", "sb3"):
+        f90 = [e["frames_to_90"] if e["frames_to_90"] is not None else math.inf for e in payload[learner]]
+        payload[f"{learner}_median_frames_to_90"] = float(np.median(f90)) if f90 else None
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps(payload, indent=1))
+    _plot(payload, out.with_suffix(".png"))
+    return payload
+
+
+def _plot(payload: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for learner, colour in (("wbc", "tab:blue"), ("sb3", "tab:orange")):
+        for i, e in enumerate(payload[learner]):
+            x = np.array(e["frames"]) / 1e6
+            sr = [np.nan if s is None else s for s in e["success_rate"]]
+            ret = [np.nan if r is None else r for r in e["return"]]
+            style = ("-", "--", ":")[i % 3]
+            label = f"{learner} s{e['seed']}"
+            axes[0].plot(x, sr, style, color=colour, label=label)
+            axes[1].plot(x, ret, style, color=colour, label=label)
+    axes[0].set_ylabel(f"success rate per {payload['window'] // 1000}k frames")
+    axes[1].set_ylabel("mean episode return")
+    for ax in axes:
+        ax.set_xlabel("frames (M)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{payload['env']}: wbc vs Stable-Baselines3 PPO")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--learner", choices=("sb3", "wbc"))
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--env", default="gap", help="conf/env option")
+    ap.add_argument("--reward", default="clamp", help="conf/reward option")
+    ap.add_argument("--tolerance", type=float, default=0.5, help="fixed goal tolerance (m)")
+    ap.add_argument("--frames", type=int, default=3_000_000)
+    ap.add_argument("--preset", default="ppo_fast", help="wbc agent option")
+    ap.add_argument("--n-envs", type=int, default=16, help="SB3 envs (wbc: budget=compare's 16 sims)")
+    ap.add_argument("--root", type=Path, default=ROOT, help="run directories")
+    ap.add_argument("--report", action="store_true", help="write the JSON and figure from the runs in --root")
+    ap.add_argument("--out", type=Path, default=Path("experiments/results/compare_sb3_gap"))
+    ap.add_argument("--window", type=int, default=100_000)
+    ap.add_argument("wbc_overrides", nargs="*", help="extra wbc.run overrides (after --)")
+    args = ap.parse_args()
+    if args.learner is None and not args.report:
+        ap.error("give --learner and/or --report")
+    for seed in args.seeds if args.learner else []:
+        run_dir = args.root / f"{args.learner}-s{seed}"
+        if args.learner == "sb3":
+            run_sb3(run_dir, args.env, args.reward, args.tolerance, args.frames, seed, args.n_envs)
+        else:
+            run_wbc(run_dir, args.env, args.reward, args.tolerance, args.frames, seed, args.preset,
+                    args.wbc_overrides)
+    if args.report:
+        payload = report(args.root, args.out, args.env, args.frames, args.window)
+        for learner in ("wbc", "sb3"):
+            for e in payload[learner]:
+                print(f"{learner} s{e['seed']}: frames to 50 % {e['frames_to_50']}, to 90 % {e['frames_to_90']}, "
+                      f"fps {e['fps'] and round(e['fps'])}")
+
+
+if __name__ == "__main__":
+    main()
