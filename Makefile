@@ -5,7 +5,7 @@ TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: help install test test-all run train scripted bench table1 table2 tables plots clean
+.PHONY: help install test test-all run train scripted bench learn-check table1 table2 tables plots clean
 
 help:  ## list targets
 	@grep -E '^[a-z0-9-]+:.*##' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -27,6 +27,9 @@ test-all: $(STAMP)  ## every test, slow ones included
 
 run: $(STAMP)  ## main job on a small default: a smoke-budget PPO run (reward=clamp, env=gap), under 2 minutes
 	$(PY) -m wbc.run reward=clamp env=gap budget=smoke
+
+learn-check: $(STAMP)  ## the learner's regression test: learns a widened Gap-env in minutes or exits 1 (JSON last line)
+	$(PY) experiments/learn_check.py
 
 train: $(STAMP)  ## the laptop-budget run: `make train reward=baseline env=corridor`
 	$(PY) -m wbc.run reward=$(or $(reward),clamp) env=$(or $(env),gap) budget=laptop

@@ -3,12 +3,14 @@ must work outside a Hydra app (the gymnasium envs, evaluation of a stored run)."
 
 from __future__ import annotations
 
+from importlib.resources import files
 from pathlib import Path
 from typing import Mapping
 
 import yaml
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+# the repository's conf/, installed as the package wbc.conf (pyproject.toml): the same tree from a checkout or a wheel
+CONF_DIR = Path(str(files("wbc.conf")))
 
 
 def options(group: str) -> list[str]:

@@ -21,7 +21,7 @@ def _fail(msg: str) -> None:
     sys.exit(2)
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")
+@hydra.main(version_base="1.3", config_path="pkg://wbc.conf", config_name="evaluate")
 def main(cfg: DictConfig) -> dict:
     tolerances = [cfg.tolerance_m] if cfg.tolerance_m is not None else list(cfg.tolerances)
     if not tolerances or any(not (isinstance(t, (int, float)) and t > 0) for t in tolerances):

@@ -2,7 +2,8 @@
 
 Pure Python (no Hydra): `wbc.evaluate` is the command-line front end. Each worker steps several envs together and
 evaluates the policy once per step for all of them; episode k always uses reset seed `seed + k`, so every policy
-(learned sampled, learned greedy, scripted) meets the same layouts.
+(learned sampled, learned greedy, scripted, random) meets the same layouts. `random` draws uniform actions (the
+chance level of a configuration, e.g. for `make learn-check`).
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ class EvalJob:
     env_kwargs: dict
     tolerance_m: float
     seeds: list[int]
-    policy: str  # sampled | greedy | scripted
+    policy: str  # sampled | greedy | scripted | random
     checkpoint: str | None = None
     parallel_envs: int = 8
     torch_seed: int = 0
@@ -82,7 +83,10 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
                      render_mode="rgb_array" if render and i == 0 else None, **job.env_kwargs).unwrapped
             for i in range(n_par)]
     ctrls, logits_fn = None, None
-    if job.policy == "scripted":
+    action_rng = np.random.default_rng(job.torch_seed)
+    if job.policy == "random":
+        pass
+    elif job.policy == "scripted":
         from wbc.controllers.scripted import make_controller
 
         ctrls = [make_controller(e) for e in envs]
@@ -108,7 +112,9 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
             start(i)
     while any(a is not None for a in active):
         idx = [i for i, a in enumerate(active) if a is not None]
-        if ctrls is not None:
+        if job.policy == "random":
+            actions = {i: action_rng.integers(0, envs[i].action_space.nvec) for i in idx}
+        elif ctrls is not None:
             actions = {i: ctrls[i].act(obs[i]) for i in idx}
         else:
             with torch.no_grad():
@@ -201,7 +207,7 @@ def write_eval(out: Path, *, policy: str, env_cfg: dict, reward_cfg: dict, toler
     import os
     import time
 
-    modes = ["scripted"] if policy == "scripted" else ["sampled", "greedy"]
+    modes = [policy] if policy in ("scripted", "random") else ["sampled", "greedy"]
     t = time.perf_counter()
     results = evaluate(env_cfg["id"], eval_env_kwargs(env_cfg, reward_cfg), tolerances, episodes, seed, modes,
                        checkpoint, workers, video_dir=str(out.parent / "videos") if video else None,

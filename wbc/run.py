@@ -40,7 +40,7 @@ def _fail(msg: str) -> None:
     sys.exit(2)
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+@hydra.main(version_base="1.3", config_path="pkg://wbc.conf", config_name="config")
 def main(cfg: DictConfig) -> dict | None:
     resume = cfg.get("resume")
     if resume == "auto":

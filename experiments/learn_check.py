@@ -1,0 +1,121 @@
+"""`make learn-check`: the learner's regression test on the real env (issue 12).
+
+Trains `+experiment=learn_check` (conf/experiment/learn_check.yaml: which configuration and why) in this process,
+measures the chance level with uniform random actions through wbc.evaluation's rollout loop, and exits 0 only
+when the last 10 % of the training episodes succeed >= 80 % and at least 30 points above the first 10 %. The last
+line printed is JSON: {"first", "last", "random", "frames", "seconds", "episodes", "passed"}.
+
+`--sabotage` breaks one piece of the glue on purpose, to show that the check catches it:
+  shuffle_actions   every sim receives the action sampled for the next sim (actions reach the wrong sim)
+  zero_advantages   GAE's advantages are set to zero before the PPO epochs (no policy gradient)
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+FIRST_LAST_FRACTION = 0.1
+PASS_LAST = 0.8
+PASS_GAIN = 0.3
+
+
+def compose(overrides: list[str]) -> dict:
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from wbc import config as schema
+
+    schema.register()
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = hydra_compose(config_name="config", overrides=["+experiment=learn_check", *overrides])
+    problem = schema.check(cfg)
+    if problem:
+        raise SystemExit(f"error: {problem}")
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+def sabotage(kind: str) -> None:
+    """Patch one piece of the pipeline in this process (the collector runs here: budget.num_workers=1)."""
+    import torch
+
+    import wbc.train
+    from wbc.envs.batched import BatchedWBCEnv
+
+    if kind == "shuffle_actions":
+        step = BatchedWBCEnv._step
+
+        def shuffled(self, tensordict):
+            tensordict = tensordict.clone(False)
+            tensordict.set("action", torch.roll(tensordict.get("action"), 1, dims=0))
+            return step(self, tensordict)
+
+        BatchedWBCEnv._step = shuffled
+    elif kind == "zero_advantages":
+        make_loss = wbc.train.make_loss
+
+        def zeroing(ac, agent):
+            loss, gae = make_loss(ac, agent)
+
+            def gae_then_zero(batch):
+                out = gae(batch)
+                batch["advantage"] = torch.zeros_like(batch["advantage"])
+                return out
+
+            return loss, gae_then_zero
+
+        wbc.train.make_loss = zeroing
+
+
+def success_share(episodes_csv: Path, fraction: float) -> tuple[float, float, int]:
+    with open(episodes_csv) as f:
+        ok = [int(r["success"]) for r in csv.DictReader(f)]
+    k = max(1, int(len(ok) * fraction))
+    return sum(ok[:k]) / k, sum(ok[-k:]) / k, len(ok)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sabotage", choices=("shuffle_actions", "zero_advantages"))
+    ap.add_argument("--random-episodes", type=int, default=100)
+    ap.add_argument("--run-dir", type=Path, help="where the run writes (default: a temporary directory)")
+    ap.add_argument("overrides", nargs="*", help="extra config overrides, e.g. seed=1")
+    args = ap.parse_args()
+    cfg = compose(args.overrides)
+    import torch.multiprocessing as mp
+
+    from wbc.evaluation import evaluate, eval_env_kwargs
+    from wbc.train import train
+
+    mp.set_start_method("spawn", force=True)
+    if args.sabotage:
+        sabotage(args.sabotage)
+    t0 = time.perf_counter()
+    tol = cfg["adr"]["tolerance_start_m"]
+    rand = evaluate(cfg["env"]["id"], eval_env_kwargs(cfg["env"], cfg["reward"]), [tol], args.random_episodes,
+                    seed=cfg["evaluation"]["seed"], policies=["random"], checkpoint=None, workers=1)
+    random_rate = rand["random"][f"{tol:g}"]["success_rate"]
+    with tempfile.TemporaryDirectory() as tmp:
+        run_dir = args.run_dir or Path(tmp)
+        last_row = train(cfg, run_dir)
+        first, last, n = success_share(run_dir / "episodes.csv", FIRST_LAST_FRACTION)
+    seconds = time.perf_counter() - t0
+    passed = last >= PASS_LAST and last - first >= PASS_GAIN
+    print(f"learn-check {'PASSED' if passed else 'FAILED'}: success {first:.2f} in the first and {last:.2f} in the "
+          f"last 10 % of {n} episodes (need >= {PASS_LAST} and +{PASS_GAIN}); random actions {random_rate:.2f}",
+          file=sys.stderr)
+    print(json.dumps({"first": round(first, 4), "last": round(last, 4), "random": random_rate,
+                      "frames": int(last_row.get("frames", 0)), "seconds": round(seconds, 1), "episodes": n,
+                      "sabotage": args.sabotage, "passed": passed}))
+    return 0 if passed else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
