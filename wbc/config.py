@@ -7,6 +7,7 @@ returns the first problem as one line naming the key, before anything is built.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional
 
@@ -160,8 +161,34 @@ def _get(cfg, key: str):
     return node
 
 
+def reward_with_defaults(reward: dict) -> dict:
+    """A reward config with the schema's defaults for keys added after it was stored (old checkpoints)."""
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(OmegaConf.merge(OmegaConf.structured(RewardCfg), reward))
+
+
+def _leaves(node, prefix: str = ""):
+    """(dotted key, value) of every scalar in a plain nested dict / list."""
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _leaves(v, f"{prefix}{k}.")
+    elif isinstance(node, (list, tuple)):
+        for i, v in enumerate(node):
+            yield from _leaves(v, f"{prefix[:-1]}[{i}].")
+    else:
+        yield prefix[:-1], node
+
+
 def check(cfg) -> str | None:
     """First problem with the composed config, as one line naming the key; None if it is fine."""
+    from omegaconf import OmegaConf
+
+    for key, v in _leaves(OmegaConf.to_container(cfg, resolve=True)):
+        if isinstance(v, float) and not math.isfinite(v):  # nan passes every range check below (nan < 0 is False)
+            return f"{key}={v} must be a finite number"
+    if cfg.seed < 0:
+        return f"seed={cfg.seed} must be >= 0"
     for key in ("agent.lr", "agent.lr_end", "agent.clip_epsilon", "agent.gae_lambda", "agent.adam_eps",
                 "agent.max_grad_norm", "agent.epochs", "agent.minibatches", "agent.obs_clip", "agent.reward_clip", "budget.frames", "budget.num_workers",
                 "budget.sims_per_worker", "budget.steps_per_sim", "adr.tolerance_start_m", "adr.tolerance_end_m",
@@ -198,6 +225,11 @@ def check(cfg) -> str | None:
         return f"agent.mlp_hidden={list(cfg.agent.mlp_hidden)} must be a non-empty list of positive sizes"
     if cfg.device not in ("auto", "cpu", "cuda"):
         return f"device={cfg.device!r} not in (auto, cpu, cuda)"
+    if cfg.device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            return "device=cuda but this machine has no CUDA device (use device=auto or device=cpu)"
     from wbc.planning.hpf import PATH_PROGRESS
 
     for key, choices in (("env.lidar.backend", ("analytic", "bullet")), ("reward.path_progress", PATH_PROGRESS),

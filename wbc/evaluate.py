@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 import hydra
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from wbc.confio import load_option
 
@@ -40,11 +40,15 @@ def main(cfg: DictConfig) -> dict:
             run / "checkpoints" / (name if name.endswith(".pt") else f"{name}.pt")
         if not ck.is_file():
             _fail(f"checkpoint={cfg.checkpoint}: {ck} does not exist")
-        import torch
-
         from wbc.evaluation import checkpoint_meta
+        from wbc.runlog import CheckpointError, load_checkpoint
 
-        state = torch.load(ck, map_location="cpu", weights_only=True)
+        stored = run / ".hydra" / "config.yaml"
+        expect = OmegaConf.to_container(OmegaConf.load(stored), resolve=False) if stored.is_file() else None
+        try:  # a checkpoint copied in from another run must not be evaluated as this run's
+            state = load_checkpoint(ck, expect=expect)
+        except CheckpointError as e:
+            _fail(str(e))
         meta = checkpoint_meta(state, run, ck)
         checkpoint = str(ck)
         reward_cfg = state["config"]["reward"]
@@ -70,6 +74,8 @@ def main(cfg: DictConfig) -> dict:
         suffix = ("" if cfg.eval_env is None else f"-{env_cfg['name']}") + \
             (f"-tol{cfg.tolerance_m:g}" if cfg.tolerance_m is not None else "")
         out = base / f"eval{suffix}.json"
+    if (problem := writable(out)) is not None:  # before the first episode, not after the last
+        _fail(problem)
     payload = write_eval(out, policy=cfg.policy, env_cfg=env_cfg, reward_cfg=reward_cfg, tolerances=tolerances,
                          episodes=cfg.episodes, seed=cfg.seed, workers=cfg.workers, checkpoint=checkpoint, meta=meta,
                          video=cfg.video, video_episodes=cfg.video_episodes)
@@ -78,6 +84,17 @@ def main(cfg: DictConfig) -> dict:
         print(f"{mode:9s} success {line}")
     print(f"wrote {out}")
     return payload
+
+
+def writable(out: Path) -> str | None:
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        probe = out.with_name(f".{out.name}.write-test")
+        probe.touch()
+        probe.unlink()
+    except OSError as e:
+        return f"out={out}: cannot write there ({e.strerror or e})"
+    return None
 
 
 if __name__ == "__main__":

@@ -87,11 +87,16 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
     # joblib's loky start method breaks TorchRL workers (STACK_NOTES); spawn is what TorchRL uses anyway
     mp.set_start_method("spawn", force=True)
 
+    from wbc.runlog import CheckpointError
+
     try:
         check_env_config(plain)
     except ValueError as e:
         _fail(str(e))
-    return train(plain, run_dir)
+    try:
+        return train(plain, run_dir)
+    except CheckpointError as e:  # unusable checkpoint on resume, or a save that failed (full disk)
+        _fail(str(e))
 
 
 def _route_resume(argv: list[str]) -> list[str]:
@@ -102,6 +107,24 @@ def _route_resume(argv: list[str]) -> list[str]:
     return argv
 
 
+def check_output_dirs(argv: list[str]) -> str | None:
+    """One line if Hydra could not create the run (or sweep) directory given on the command line, before Hydra
+    tries (its own failure is a traceback). Creating the directory now loses nothing: Hydra would create it."""
+    for arg in argv:
+        key, _, value = arg.partition("=")
+        if key in ("hydra.run.dir", "hydra.sweep.dir") and value and "${" not in value:
+            try:
+                Path(value).mkdir(parents=True, exist_ok=True)
+                probe = Path(value) / f".wbc-write-test-{os.getpid()}"
+                probe.touch()
+                probe.unlink()
+            except OSError as e:
+                return f"{key}={value}: cannot write there ({e.strerror or e})"
+    return None
+
+
 if __name__ == "__main__":
     sys.argv = [sys.argv[0]] + _route_resume(sys.argv[1:])
+    if (problem := check_output_dirs(sys.argv[1:])) is not None:
+        _fail(problem)
     main()

@@ -5,21 +5,41 @@ from __future__ import annotations
 import csv
 import math
 import os
+import pickle
 from pathlib import Path
 from typing import Any, Mapping
 
 import torch
 
+CHECKPOINT_VERSION = 1
+CHECKPOINT_KEYS = ("version", "model", "config", "frames", "iteration")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used, or a save that failed; the message is one line naming the file."""
+
+
+class ForeignCheckpointError(CheckpointError):
+    """A readable checkpoint of another env, reward or network than the run's."""
+
 
 def atomic_torch_save(obj: Any, path: Path) -> None:
-    """Write to a temporary file in the same directory, fsync, then rename: a reader never sees half a file."""
+    """Write to a temporary file in the same directory, fsync, then rename: a reader never sees half a file. A
+    failed write (a full disk) removes the temporary file and raises a one-line CheckpointError; the previous file
+    at `path` is untouched."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        torch.save(obj, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            torch.save(obj, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except (OSError, RuntimeError) as e:  # torch.save reports a short write as RuntimeError
+        tmp.unlink(missing_ok=True)
+        reason = getattr(e, "strerror", None) or str(e).splitlines()[0]
+        raise CheckpointError(f"saving {path} failed ({reason}); removed {tmp.name}, the previous "
+                              f"{path.name} is unchanged") from None
 
 
 def prune_checkpoints(folder: Path, keep: int) -> list[Path]:
@@ -34,8 +54,59 @@ def prune_checkpoints(folder: Path, keep: int) -> list[Path]:
     return doomed
 
 
-def load_checkpoint(path: Path) -> dict:
-    return torch.load(path, map_location="cpu", weights_only=True)
+def load_checkpoint(path: Path, expect: Mapping[str, Any] | None = None) -> dict:
+    """The one loader for resume, evaluation and the after-training evaluation. Any unreadable, empty, truncated,
+    unsafe (refused by `weights_only`), wrong-version or foreign checkpoint raises a one-line CheckpointError.
+    `expect`: the run's config; the checkpoint's env, reward and network must match it."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {path}: no such file")
+    if path.stat().st_size == 0:
+        raise CheckpointError(f"checkpoint {path}: the file is empty")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as e:
+        lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
+        first = next((ln for ln in lines if "WeightsUnpickler error" in ln), lines[0] if lines else type(e).__name__)
+        raise CheckpointError(f"checkpoint {path}: refused by torch.load(weights_only=True), it is corrupt or holds "
+                              f"more than tensors and plain data ({first[:160]})") from None
+    except Exception as e:  # truncated zip, random bytes, ...: torch raises several types
+        first = str(e).strip().splitlines()[0] if str(e).strip() else ""
+        raise CheckpointError(f"checkpoint {path}: unreadable ({type(e).__name__}: {first[:160]})") from None
+    if not isinstance(state, dict) or any(k not in state for k in CHECKPOINT_KEYS):
+        missing = [k for k in CHECKPOINT_KEYS if not isinstance(state, dict) or k not in state]
+        raise CheckpointError(f"checkpoint {path}: not a wbc training checkpoint (missing {', '.join(missing)})")
+    if state["version"] != CHECKPOINT_VERSION:
+        raise CheckpointError(f"checkpoint {path}: format version {state['version']!r}, this wbc reads version "
+                              f"{CHECKPOINT_VERSION}")
+    if expect is not None:
+        theirs, ours = identity(state["config"]), identity(expect)
+        diff = [k for k in ours if theirs.get(k) != ours[k]]
+        if diff:
+            k = diff[0]
+            raise ForeignCheckpointError(f"checkpoint {path}: trained with {k}={theirs.get(k)!r}, but this run has "
+                                  f"{k}={ours[k]!r}: a checkpoint from another run?")
+    return state
+
+
+def identity(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """What must agree between a checkpoint and the run that loads it: env, reward and network."""
+    from wbc.config import reward_with_defaults
+
+    agent = cfg.get("agent", {})
+    return {"env.id": cfg["env"]["id"], "env.scene": dict(cfg["env"].get("scene", {})),
+            "reward": reward_with_defaults(cfg["reward"]), "agent.net": agent.get("net", "paper"),
+            "agent.obs_norm": agent.get("obs_norm", "box"), "agent.mlp_hidden": list(agent.get("mlp_hidden", [64, 64]))}
+
+
+def newest_valid_checkpoint(folder: Path, expect: Mapping[str, Any] | None = None) -> tuple[Path, dict] | None:
+    """The newest numbered checkpoint (iter_*.pt) in `folder` that loads, or None."""
+    for path in sorted(Path(folder).glob("iter_*.pt"), reverse=True):
+        try:
+            return path, load_checkpoint(path, expect)
+        except CheckpointError:
+            continue
+    return None
 
 
 class MetricsCSV:

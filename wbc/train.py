@@ -11,6 +11,7 @@ import contextlib
 import copy
 import logging
 import math
+import sys
 import time
 from functools import partial
 from pathlib import Path
@@ -28,10 +29,10 @@ from wbc.agent.reward_scaling import RewardScaler
 from wbc.curriculum.adr import ToleranceADR
 from wbc.envs.batched import make_batched_env
 from wbc.envs.wbc_env import TERMINATIONS, WBCEnv
-from wbc.runlog import MetricsCSV, WandbRun, atomic_torch_save, load_checkpoint, prune_checkpoints
+from wbc.runlog import (CHECKPOINT_VERSION, CheckpointError, ForeignCheckpointError, MetricsCSV, WandbRun,
+                        atomic_torch_save, load_checkpoint, newest_valid_checkpoint, prune_checkpoints)
 
 log = logging.getLogger("wbc.train")
-CHECKPOINT_VERSION = 1
 
 
 def env_kwargs(cfg: dict) -> dict:
@@ -49,7 +50,13 @@ def check_env_config(cfg: dict) -> None:
 
     if cfg["env"]["id"] not in ENV_IDS:
         raise ValueError(f"env.id={cfg['env']['id']!r} not in {sorted(ENV_IDS)}")
-    WBCEnv.check_kwargs(**{**ENV_IDS[cfg["env"]["id"]], **env_kwargs(cfg)})
+    try:
+        WBCEnv.check_kwargs(**{**ENV_IDS[cfg["env"]["id"]], **env_kwargs(cfg)})
+    except ValueError as e:  # name the config key, not the env keyword it became
+        msg = str(e)
+        for kwarg, key in (("scene_params.", "env.scene."), ("lidar_params.", "env.lidar.")):
+            msg = msg.replace(kwarg, key, 1) if msg.startswith(kwarg) else msg
+        raise ValueError(msg) from None
 
 
 def pick_device(name: str) -> torch.device:
@@ -174,10 +181,7 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     frames, iteration, wandb_id = 0, 0, None
     latest = run_dir / "checkpoints" / "latest.pt"
     if cfg.get("resume"):
-        state = load_checkpoint(latest)
-        if state["config"]["env"]["id"] != cfg["env"]["id"] or _reward_with_defaults(state["config"]["reward"]) != \
-                _reward_with_defaults(cfg["reward"]):
-            raise ValueError(f"resume: {latest} was trained with a different env or reward")
+        source, state = _resume_state(latest, cfg)
         # training stops at the first whole batch at or past budget.frames, so a finished run may hold up to one
         # batch more than the budget; only more than that means the budget was lowered
         if int(state["frames"]) >= total_frames + frames_per_batch:
@@ -189,7 +193,7 @@ def _train(cfg: dict, run_dir: Path) -> dict:
             reward_scaler.load_state_dict(state["reward_scaler"])
         torch.set_rng_state(state["torch_rng"])
         frames, iteration, wandb_id = int(state["frames"]), int(state["iteration"]), state.get("wandb_id")
-        log.info("resumed from %s at iteration %d, %d frames", latest, iteration, frames)
+        log.info("resumed from %s at iteration %d, %d frames", source, iteration, frames)
     metrics_csv = MetricsCSV(run_dir / "metrics.csv", resume_iteration=iteration if cfg.get("resume") else None)
     episodes_csv = MetricsCSV(run_dir / "episodes.csv", resume_iteration=frames if cfg.get("resume") else None,
                               key="frame")
@@ -312,13 +316,20 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     return row
 
 
-def _reward_with_defaults(reward: dict) -> dict:
-    """A reward config with the schema's defaults for keys added after it was stored (old checkpoints)."""
-    from omegaconf import OmegaConf
-
-    from wbc.config import RewardCfg
-
-    return OmegaConf.to_container(OmegaConf.merge(OmegaConf.structured(RewardCfg), reward))
+def _resume_state(latest: Path, cfg: dict) -> tuple[Path, dict]:
+    """(file, state) of latest.pt, or where it cannot be used (torn, truncated), of the newest valid iter_*.pt, with
+    a warning naming both; a checkpoint of another env, reward or network is an error, not a fallback."""
+    try:
+        return latest, load_checkpoint(latest, expect=cfg)
+    except ForeignCheckpointError:
+        raise
+    except CheckpointError as e:
+        found = newest_valid_checkpoint(latest.parent, expect=cfg)
+        if found is None:
+            raise CheckpointError(f"{e}; no valid iter_*.pt to fall back to") from None
+        log.warning("resume: %s; falling back to %s (iteration %d)", e, found[0], int(found[1]["iteration"]))
+        print(f"warning: {e}; resuming from {found[0]} instead", file=sys.stderr)
+        return found
 
 
 def _evaluate_after_training(cfg: dict, run_dir: Path, skip_existing: bool = False) -> None:

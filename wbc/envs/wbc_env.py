@@ -11,6 +11,8 @@ import dataclasses
 import inspect
 import math
 import time
+import types
+import typing
 from typing import Any, Mapping
 
 import gymnasium as gym
@@ -31,15 +33,46 @@ MAX_LAYOUTS = 50
 
 
 def _dataclass_from(cls, kwargs: Mapping[str, Any] | None, what: str):
+    """`cls(**kwargs)` with every value checked against its field's type first (finite numbers, tuples of them,
+    bools, strings), so that a bad value gives one line naming it instead of a TypeError deep in the sim."""
     kwargs = dict(kwargs or {})
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(kwargs) - names
+    hints = typing.get_type_hints(cls)
+    unknown = set(kwargs) - set(hints)
     if unknown:
         raise ValueError(f"{what}: unknown parameter(s) {sorted(unknown)}")
     for k, v in kwargs.items():
         if isinstance(v, list):
-            kwargs[k] = tuple(v)
+            v = kwargs[k] = tuple(v)
+        if not _fits(v, hints[k]):
+            raise ValueError(f"{what}.{k}: {v!r} is not a valid {_type_name(hints[k])}")
     return cls(**kwargs)
+
+
+def _fits(v: Any, hint: Any) -> bool:
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        return any(_fits(v, a) for a in args)
+    if hint is type(None):
+        return v is None
+    if origin is tuple:
+        if not isinstance(v, tuple):
+            return False
+        if len(args) == 2 and args[1] is Ellipsis:
+            return all(_fits(x, args[0]) for x in v)
+        return len(v) == len(args) and all(_fits(x, a) for x, a in zip(v, args))
+    if hint is bool:
+        return isinstance(v, (bool, np.bool_))
+    if hint is int:
+        return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+    if hint is float:
+        return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
+    if hint is str:
+        return isinstance(v, str)
+    return True
+
+
+def _type_name(hint: Any) -> str:
+    return str(hint).replace("typing.", "") if typing.get_origin(hint) else getattr(hint, "__name__", str(hint))
 
 
 class WBCEnv(gym.Env):
@@ -168,9 +201,19 @@ class WBCEnv(gym.Env):
         self.path: Path | None = None
 
     # ------------------------------------------------------------------ public knobs
+    def _checked_action(self, action) -> np.ndarray:
+        """The action as an int array if it lies in `action_space` (integer bins, right shape), else one ValueError:
+        gymnasium's `contains` alone would let floats such as 1.5 through, and list indexing would wrap -1."""
+        a = np.asarray(action)
+        if not (np.issubdtype(a.dtype, np.integer) and self.action_space.contains(a)):
+            raise ValueError(f"action {action!r} is not in {self.action_space} (integer bins 0..{self.robot_p.n_bins - 1},"
+                             f" shape {self.action_space.shape})")
+        return a
+
     def set_tolerance(self, tolerance_m: float) -> None:
         """Goal tolerance d_h in metres, used from the next step on (ADR drives it)."""
-        if not (isinstance(tolerance_m, (int, float)) and math.isfinite(tolerance_m) and tolerance_m > 0):
+        if not (isinstance(tolerance_m, (int, float, np.integer, np.floating)) and not isinstance(tolerance_m, bool)
+                and math.isfinite(tolerance_m) and tolerance_m > 0):
             raise ValueError(f"tolerance_m: {tolerance_m!r} must be a positive number")
         self.tolerance_m = float(tolerance_m)
 
@@ -245,6 +288,7 @@ class WBCEnv(gym.Env):
                            f"check scene_params")
 
     def step(self, action):
+        action = self._checked_action(action)
         rng = self.np_random
         joint_limit = self.robot.apply_action(action, rng if self.action_noise else None)
         collision = bool(self.robot.collisions())

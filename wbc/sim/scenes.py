@@ -90,6 +90,15 @@ def _check_range(name: str, rng_pair: tuple[float, float], minimum: float | None
     return lo, hi
 
 
+def _check_signs(what: str, p: object, positive: tuple[str, ...] = (), non_negative: tuple[str, ...] = ()) -> None:
+    for name in positive:
+        if not getattr(p, name) > 0:
+            raise ValueError(f"{what}.{name}: {getattr(p, name)} must be positive")
+    for name in non_negative:
+        if not getattr(p, name) >= 0:
+            raise ValueError(f"{what}.{name}: {getattr(p, name)} must be >= 0")
+
+
 def _u(rng: np.random.Generator, pair: tuple[float, float]) -> float:
     return float(rng.uniform(pair[0], pair[1]))
 
@@ -168,6 +177,8 @@ class CorridorParams:
             raise ValueError(f"corridor.room_wall_prob: {self.room_wall_prob} not in [0, 1]")
         if self.wall_segment_m[0] <= 0 or self.door_m[0] < 0 or self.shelf_length_m[0] <= 0:
             raise ValueError("corridor.wall_segment_m/door_m/shelf_length_m must be positive")
+        _check_signs("corridor", self, positive=("spawn_range_x_m", "min_clearance_m"),
+                     non_negative=("bookcase_keepout_m", "spawn_end_margin_m"))
 
 
 def _side_walls(rng: np.random.Generator, p: CorridorParams, length: float, width: float) -> list[Box]:
@@ -303,6 +314,8 @@ class GapParams:
         half = self.tunnel_width_m[0] / 2
         if max(abs(v) for v in self.goal_lateral_m) >= half:
             raise ValueError(f"gap.goal_lateral_m: {self.goal_lateral_m} puts the goal outside the tunnel")
+        _check_signs("gap", self, positive=("block_width_m", "max_reach_depth_m"),
+                     non_negative=("spawn_xy_noise_m", "spawn_yaw_noise_rad", "q1_noise_rad"))
         x0, x1, y0, y1 = self.grid_bounds_m
         if not (x0 < x1 and y0 < y1):
             raise ValueError(f"gap.grid_bounds_m: {self.grid_bounds_m} is empty")
