@@ -8,7 +8,6 @@ chance level of a configuration, e.g. for `make learn-check`).
 
 from __future__ import annotations
 
-import math
 import multiprocessing as mp
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,21 +15,17 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import scipy.stats
 
 from wbc.envs.wbc_env import TERMINATIONS
 
-Z95 = 1.959963984540054
 
-
-def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """95 % Wilson score interval of a binomial proportion."""
+def wilson_interval(successes: int, n: int) -> tuple[float, float]:
+    """95 % Wilson score interval of a binomial proportion (scipy); (0, 1) when there is no episode."""
     if n == 0:
         return (0.0, 1.0)
-    p = successes / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    ci = scipy.stats.binomtest(successes, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return (float(ci.low), float(ci.high))
 
 
 @dataclass

@@ -7,7 +7,6 @@ x, y, yaw (base frame) and q1, q4 (SPEC §3).
 
 from __future__ import annotations
 
-import dataclasses
 import inspect
 import math
 import time
@@ -133,7 +132,6 @@ class WBCEnv(gym.Env):
         weights = dict(preset.get("weights", {}))
         weights.update(reward_weights or {})
         self.reward_fn = RewardFn(weights)
-        self.reward_name = preset.get("name", "custom")
         self.hold_time_s = float(hold_time_s if hold_time_s is not None else preset.get("hold_time_s", 1.0))
         self.hold_shape = hold_distance_shape or preset.get("hold_distance_shape", "linear")
         self.safety_threshold_m = float(safety_threshold_m if safety_threshold_m is not None
@@ -205,7 +203,9 @@ class WBCEnv(gym.Env):
         """The action as an int array if it lies in `action_space` (integer bins, right shape), else one ValueError:
         gymnasium's `contains` alone would let floats such as 1.5 through, and list indexing would wrap -1."""
         a = np.asarray(action)
-        if not (np.issubdtype(a.dtype, np.integer) and self.action_space.contains(a)):
+        # the space's test, written out: gymnasium's `contains` costs ~30 us, 5 % of a step
+        if not (a.dtype.kind in "iu" and a.shape == self.action_space.shape and a.min() >= 0
+                and a.max() < self.robot_p.n_bins):
             raise ValueError(f"action {action!r} is not in {self.action_space} (integer bins 0..{self.robot_p.n_bins - 1},"
                              f" shape {self.action_space.shape})")
         return a

@@ -10,7 +10,6 @@ shortest 8-connected path over free cells, so a path exists whenever the start i
 
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass
 
@@ -141,31 +140,35 @@ def jacobi_potential(occ: np.ndarray, goal: tuple[int, int], tol: float = 1e-12,
     return phi
 
 
+def _cell_graph(mask: np.ndarray, h: float = 1.0) -> tuple[scipy.sparse.csr_matrix, np.ndarray, np.ndarray,
+                                                            np.ndarray]:
+    """The 8-connected graph over the True cells of `mask` (none on the border), edge lengths h * |step|:
+    (graph, index grid with -1 elsewhere, cell i, cell j)."""
+    idx, ii, jj, n = _index_cells(mask)
+    rows, cols, vals = [], [], []
+    for di, dj in _NEIGHBOURS:
+        k = idx[ii + di, jj + dj]
+        ok = k >= 0
+        rows.append(np.arange(n)[ok])
+        cols.append(k[ok])
+        vals.append(np.full(int(ok.sum()), h * math.hypot(di, dj)))
+    graph = scipy.sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    return graph, idx, ii, jj
+
+
 def _shortest_path(occ: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> list[tuple[int, int]] | None:
-    """8-connected Dijkstra over free cells."""
-    dist = {start: 0.0}
-    prev: dict[tuple[int, int], tuple[int, int]] = {}
-    heap = [(0.0, start)]
-    while heap:
-        d, c = heapq.heappop(heap)
-        if c == goal:
-            out = [c]
-            while c in prev:
-                c = prev[c]
-                out.append(c)
-            return out[::-1]
-        if d > dist[c]:
-            continue
-        for di, dj in _NEIGHBOURS:
-            n = (c[0] + di, c[1] + dj)
-            if occ[n] and n != goal:
-                continue
-            nd = d + math.hypot(di, dj)
-            if nd < dist.get(n, math.inf):
-                dist[n] = nd
-                prev[n] = c
-                heapq.heappush(heap, (nd, n))
-    return None
+    """8-connected shortest path over free cells (the goal cell counts as free), by scipy's Dijkstra."""
+    mask = ~occ
+    mask[goal] = True
+    graph, idx, ii, jj = _cell_graph(mask)
+    s, g = int(idx[start]), int(idx[goal])
+    _, prev = scipy.sparse.csgraph.dijkstra(graph, indices=s, return_predecessors=True)
+    if g != s and prev[g] < 0:
+        return None
+    out = [g]
+    while out[-1] != s:
+        out.append(int(prev[out[-1]]))
+    return [(int(ii[k]), int(jj[k])) for k in reversed(out)]
 
 
 def _nearest_free(occ: np.ndarray, cell: tuple[int, int]) -> tuple[int, int]:
@@ -215,16 +218,7 @@ class GeodesicField:
 
     def __init__(self, grid: Grid, occ: np.ndarray, goal_cell: tuple[int, int], goal_xy: tuple[float, float]) -> None:
         free = ~occ
-        idx, ii, jj, n = _index_cells(free)
-        rows, cols, vals = [], [], []
-        for di, dj in _NEIGHBOURS:
-            k = idx[ii + di, jj + dj]  # free cells are never on the obstacle border, so neighbours are in range
-            ok = k >= 0
-            rows.append(np.arange(n)[ok])
-            cols.append(k[ok])
-            vals.append(np.full(int(ok.sum()), grid.h * math.hypot(di, dj)))
-        graph = scipy.sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                                        shape=(n, n))
+        graph, idx, _, _ = _cell_graph(free, grid.h)  # free cells are never on the obstacle border
         d_free = scipy.sparse.csgraph.dijkstra(graph, directed=False, indices=int(idx[goal_cell]))
         gc = grid.center(*goal_cell)
         self.dist = np.full(occ.shape, np.inf)

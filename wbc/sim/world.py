@@ -86,10 +86,6 @@ class World:
             c.setCollisionFilterGroupMask(body, -1, SCENE_GROUP, SCENE_GROUP | ROBOT_GROUP)
             self._scene_bodies.append(body)
 
-    @property
-    def scene_bodies(self) -> list[int]:
-        return list(self._scene_bodies)
-
     def add_marker(self, radius_m: float, rgba: tuple[float, float, float, float]) -> int:
         """A visual-only sphere (no collision shape: rays and contacts ignore it)."""
         c = self.client
