@@ -21,7 +21,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import yaml  # noqa: E402
-from tables import PAPER  # noqa: E402  (experiments/ is sys.path[0] when this file runs as a script)
+
+from wbc.paper import PAPER  # noqa: E402
 
 COLOURS = {"baseline": "tab:blue", "clamp": "tab:red"}
 

@@ -94,9 +94,15 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
     except ValueError as e:
         _fail(str(e))
     try:
-        return train(plain, run_dir)
+        result = train(plain, run_dir)
     except CheckpointError as e:  # unusable checkpoint on resume, or a save that failed (full disk)
         _fail(str(e))
+    evals = sorted(p.name for p in run_dir.glob("eval-*.json"))
+    print(f"\nrun written to {run_dir}/: config .hydra/config.yaml, metrics.csv, episodes.csv, train.log, "
+          f"checkpoints/latest.pt, plots/{', ' + ', '.join(evals) if evals else ''}\n"
+          f"evaluate it:  python -m wbc.evaluate run={run_dir} tolerances=[0.5,0.2,0.1,0.05] episodes=100\n"
+          f"continue it:  python -m wbc.run resume={run_dir} budget.frames=<more>", file=sys.stderr)
+    return result
 
 
 def _route_resume(argv: list[str]) -> list[str]:

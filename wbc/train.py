@@ -33,6 +33,8 @@ from wbc.runlog import (CHECKPOINT_VERSION, CheckpointError, ForeignCheckpointEr
                         atomic_torch_save, load_checkpoint, newest_valid_checkpoint, prune_checkpoints)
 
 log = logging.getLogger("wbc.train")
+# one line per PPO iteration: always in train.log; on the console only without the progress bar, which it would break
+iter_log = logging.getLogger("wbc.train.iterations")
 
 
 def env_kwargs(cfg: dict) -> dict:
@@ -139,10 +141,16 @@ def train(cfg: dict, run_dir: Path) -> dict:
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
     logging.getLogger("wbc").addHandler(handler)
     logging.getLogger("wbc").setLevel(logging.INFO)
+    bar = cfg.get("progress", True)
+    if bar:
+        iter_log.addHandler(handler)
+    iter_log.propagate = not bar
     try:
         return _train(cfg, run_dir)
     finally:
         logging.getLogger("wbc").removeHandler(handler)
+        iter_log.removeHandler(handler)
+        iter_log.propagate = True
         handler.close()
 
 
@@ -218,10 +226,10 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     _push_tolerance(collector, adr.tolerance, budget["num_workers"])
     buffer = ReplayBuffer(storage=LazyTensorStorage(frames_per_batch, device=device),
                           sampler=SamplerWithoutReplacement(), batch_size=minibatch_size)
-    bar = tqdm(total=total_frames, initial=frames, unit="frame", disable=not cfg.get("progress", True),
-               dynamic_ncols=True)
     log.info("training %s: %d frames, %d sims, %d frames per batch, %d epochs x %d minibatches, device %s",
              cfg["run_name"], total_frames, num_sims, frames_per_batch, epochs, minibatches, device)
+    bar = tqdm(total=total_frames, initial=frames, unit="frame", disable=not cfg.get("progress", True),
+               dynamic_ncols=True)
     row: dict = {}
     t_collect = time.perf_counter()
     try:
@@ -299,8 +307,9 @@ def _train(cfg: dict, run_dir: Path) -> dict:
             bar.set_postfix(fps=f"{row['time/fps']:.0f}", tol=f"{tol_used:.3f}",
                             sr="-" if sr is None else f"{sr:.2f}")
             bar.update(batch.numel())
-            log.info("iter %d frames %d tol %.3f success %s return %s fps %.0f", iteration, frames, tol_used,
-                     "-" if sr is None else f"{sr:.2f}", row.get("train/episode_return"), row["time/fps"])
+            ret = row.get("train/episode_return")
+            iter_log.info("iter %d frames %d tol %.3f success %s return %s fps %.0f", iteration, frames, tol_used,
+                          "-" if sr is None else f"{sr:.2f}", "-" if ret is None else f"{ret:.1f}", row["time/fps"])
             if frames >= total_frames:
                 break
             t_collect = time.perf_counter()
