@@ -12,9 +12,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet
 
-from wbc.sim.world import ROBOT_GROUP, SCENE_GROUP, World
+from wbc.sim.world import World
 
 # Chassis collision box of the Ridgeback (SPEC §1, measured from the reference URDF), base_link at z = 0.08 m.
 CHASSIS_SIZE_M = (0.938, 0.796, 0.28)
@@ -32,6 +31,7 @@ EE_LINK = 11  # panda_grasptarget of pybullet_data's panda.urdf (SPEC §1 measur
 PANDA_COLLISION_LINKS = (0, 1, 2, 3, 4, 5, 6, 8, 9, 10)
 # Self-collision pairs that stay enabled: camera rack vs link5, link6, link7, hand, fingers.
 RACK_SELF_COLLISION_LINKS = (4, 5, 6, 8, 9, 10)
+BASE_RGBA = (0.2, 0.2, 0.22, 1.0)
 
 
 @dataclass(frozen=True)
@@ -81,18 +81,17 @@ class Robot:
     def __init__(self, world: World, params: RobotParams) -> None:
         self.world = world
         self.p = params
-        c = world.client
-        self.base_body = self._build_base(c)
-        self.arm_body = c.loadURDF("franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True)
+        ped_center = (ARM_MOUNT_M[0], 0.0, CHASSIS_SIZE_M[2] + PEDESTAL_SIZE_M[2] / 2)
+        self.base_body = world.add_box_body((CHASSIS_SIZE_M, (0.0, 0.0, CHASSIS_SIZE_M[2] / 2)),
+                                            [(PEDESTAL_SIZE_M, ped_center), (RACK_SIZE_M, RACK_CENTER_M)],
+                                            BASE_RGBA, BASE_Z_M)
+        self.arm_body = world.load_urdf("franka_panda/panda.urdf")
         # PyBullet places a base by its inertial frame; panda_link0's sits 5 cm above the URDF frame.
-        self._arm_com = np.array(c.getDynamicsInfo(self.arm_body, -1)[3])
+        self._arm_com = world.inertial_offset(self.arm_body)
         for j, v in enumerate(FIXED_ARM_Q):
-            c.resetJointState(self.arm_body, j, v)
-        for body in (self.base_body, self.arm_body):
-            for link in range(-1, c.getNumJoints(body)):
-                c.setCollisionFilterGroupMask(body, link, ROBOT_GROUP, SCENE_GROUP)
-        for link in RACK_SELF_COLLISION_LINKS:
-            c.setCollisionFilterPair(self.base_body, self.arm_body, 1, link, 1)
+            world.set_joint(self.arm_body, j, v)
+        world.make_robot_bodies((self.base_body, self.arm_body),
+                                [(self.base_body, self.arm_body, 1, link) for link in RACK_SELF_COLLISION_LINKS])
         self._calibrate_planar_arm()
         self.lower = np.array(params.joint_lower_rad)
         self.upper = np.array(params.joint_upper_rad)
@@ -112,42 +111,21 @@ class Robot:
         self.q_vel = np.zeros(2)  # realised joint velocity of the last step
 
     # ------------------------------------------------------------------ construction
-    @staticmethod
-    def _build_base(c) -> int:
-        def box(size, offset=(0.0, 0.0, 0.0)):
-            he = [s / 2 for s in size]
-            return (c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=he, collisionFramePosition=offset),
-                    c.createVisualShape(pybullet.GEOM_BOX, halfExtents=he, rgbaColor=(0.2, 0.2, 0.22, 1.0),
-                                        visualFramePosition=offset))
-
-        chassis_col, chassis_vis = box(CHASSIS_SIZE_M, (0.0, 0.0, CHASSIS_SIZE_M[2] / 2))
-        ped_col, ped_vis = box(PEDESTAL_SIZE_M)
-        rack_col, rack_vis = box(RACK_SIZE_M)
-        ped_center = (ARM_MOUNT_M[0], 0.0, CHASSIS_SIZE_M[2] + PEDESTAL_SIZE_M[2] / 2)
-        return c.createMultiBody(
-            baseMass=0.0, baseCollisionShapeIndex=chassis_col, baseVisualShapeIndex=chassis_vis,
-            basePosition=[0, 0, BASE_Z_M], baseInertialFramePosition=[0, 0, 0],
-            linkMasses=[0.0, 0.0], linkCollisionShapeIndices=[ped_col, rack_col],
-            linkVisualShapeIndices=[ped_vis, rack_vis], linkPositions=[ped_center, RACK_CENTER_M],
-            linkOrientations=[[0, 0, 0, 1]] * 2, linkInertialFramePositions=[[0, 0, 0]] * 2,
-            linkInertialFrameOrientations=[[0, 0, 0, 1]] * 2, linkParentIndices=[0, 0],
-            linkJointTypes=[pybullet.JOINT_FIXED] * 2, linkJointAxis=[[0, 0, 1]] * 2)
-
     def _calibrate_planar_arm(self) -> None:
         """Read the planar arm constants off the URDF with link0 at the origin, yaw 0.
 
         p_ee = p_j1 + R(yaw + q1) u1 + R(yaw + q1 + s q4) u2 and heading_ee = yaw + q1 + s q4 + c.
         """
-        c, arm = self.world.client, self.arm_body
-        c.resetBasePositionAndOrientation(arm, self._arm_com, [0, 0, 0, 1])
+        w, arm = self.world, self.arm_body
+        w.set_pose(arm, tuple(self._arm_com), 0.0)
 
         def probe(q4):
-            c.resetJointState(arm, Q1_INDEX, 0.0)
-            c.resetJointState(arm, Q4_INDEX, q4)
-            j4 = np.array(c.getLinkState(arm, Q4_INDEX, computeForwardKinematics=True)[4][:2])
-            ee = c.getLinkState(arm, EE_LINK, computeForwardKinematics=True)
-            approach = np.array(c.getMatrixFromQuaternion(ee[5])).reshape(3, 3)[:, 2]
-            return j4, np.array(ee[4][:2]), math.atan2(approach[1], approach[0]), ee[4][2]
+            w.set_joint(arm, Q1_INDEX, 0.0)
+            w.set_joint(arm, Q4_INDEX, q4)
+            j4 = w.link_frame(arm, Q4_INDEX)[0][:2]
+            ee_xyz, ee_rot = w.link_frame(arm, EE_LINK)
+            approach = ee_rot[:, 2]
+            return j4, ee_xyz[:2], math.atan2(approach[1], approach[0]), ee_xyz[2]
 
         j4, ee0, head0, z = probe(0.0)
         _, ee1, _, _ = probe(-1.0)
@@ -220,14 +198,13 @@ class Robot:
 
     def sync(self) -> None:
         """Write the numpy state into the PyBullet bodies."""
-        c = self.world.client
+        w = self.world
         x, y, yaw = self.pose
-        orn = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
-        c.resetBasePositionAndOrientation(self.base_body, (x, y, BASE_Z_M), orn)
+        w.set_pose(self.base_body, (x, y, BASE_Z_M), yaw)
         mx, my = self.link0_xy() + self.to_world(self._arm_com[:2]) - self.pose[:2]
-        c.resetBasePositionAndOrientation(self.arm_body, (mx, my, BASE_Z_M + ARM_MOUNT_M[2] + self._arm_com[2]), orn)
-        c.resetJointState(self.arm_body, Q1_INDEX, float(self.q[0]))
-        c.resetJointState(self.arm_body, Q4_INDEX, float(self.q[1]))
+        w.set_pose(self.arm_body, (mx, my, BASE_Z_M + ARM_MOUNT_M[2] + self._arm_com[2]), yaw)
+        w.set_joint(self.arm_body, Q1_INDEX, float(self.q[0]))
+        w.set_joint(self.arm_body, Q4_INDEX, float(self.q[1]))
 
     # ------------------------------------------------------------------ kinematics
     def to_world(self, local_xy: tuple[float, float]) -> np.ndarray:
@@ -265,14 +242,12 @@ class Robot:
 
     def arm_extent(self) -> tuple[float, float, float, float]:
         """World AABB (xmin, xmax, ymin, ymax) of the arm's collision links."""
-        c = self.world.client
-        boxes = np.array([sum(map(list, c.getAABB(self.arm_body, link)), []) for link in PANDA_COLLISION_LINKS])
+        boxes = np.array([self.world.link_aabb(self.arm_body, link) for link in PANDA_COLLISION_LINKS])
         return boxes[:, 0].min(), boxes[:, 3].max(), boxes[:, 1].min(), boxes[:, 4].max()
 
     def rack_clearance(self, max_dist_m: float) -> float:
         """Distance between the arm and the camera rack, capped at `max_dist_m`."""
-        pts = self.world.client.getClosestPoints(self.arm_body, self.base_body, max_dist_m, linkIndexB=1)
-        return min((pt[8] for pt in pts), default=max_dist_m)
+        return self.world.distance(self.arm_body, self.base_body, 1, max_dist_m)
 
     def collisions(self) -> list[tuple[int, int, int, int]]:
         return self.world.contacts((self.base_body, self.arm_body), self.p.collision_margin_m)

@@ -1,4 +1,5 @@
-"""The one owner of a PyBullet client: scene boxes, collision queries, the optional PyBullet ray query, rendering.
+"""The one owner of a PyBullet client: scene boxes, the robot's kinematic bodies (built, posed and queried through
+the small body API below), collision queries, the optional PyBullet ray query, rendering.
 
 Every env makes its own `World` (one DIRECT client each, no global client). Nothing is ever dynamically stepped:
 the robot is kinematic (SPEC §1: fixed base moved by velocity resets, arm joints tracking velocity targets with
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import math
 import os
 import sys
 
@@ -85,6 +87,69 @@ class World:
             body = c.createMultiBody(0.0, col, vis, box.center)
             c.setCollisionFilterGroupMask(body, -1, SCENE_GROUP, SCENE_GROUP | ROBOT_GROUP)
             self._scene_bodies.append(body)
+
+    # ------------------------------------------------------------------ kinematic bodies (the robot model's)
+    def load_urdf(self, path: str) -> int:
+        """A fixed-base body from pybullet_data (or an absolute path)."""
+        return self.client.loadURDF(path, [0, 0, 0], useFixedBase=True)
+
+    def add_box_body(self, base: tuple[tuple[float, float, float], tuple[float, float, float]],
+                     links: list[tuple[tuple[float, float, float], tuple[float, float, float]]],
+                     rgba: tuple[float, float, float, float], z_m: float) -> int:
+        """A massless body of boxes: `base` = (size, collision offset), `links` = [(size, centre)] fixed to it."""
+        c = self.client
+
+        def shapes(size, offset):
+            he = [v / 2 for v in size]
+            return (c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=he, collisionFramePosition=offset),
+                    c.createVisualShape(pybullet.GEOM_BOX, halfExtents=he, rgbaColor=rgba, visualFramePosition=offset))
+
+        base_col, base_vis = shapes(*base)
+        link_shapes = [shapes(size, (0.0, 0.0, 0.0)) for size, _ in links]
+        n = len(links)
+        return c.createMultiBody(
+            baseMass=0.0, baseCollisionShapeIndex=base_col, baseVisualShapeIndex=base_vis,
+            basePosition=[0, 0, z_m], baseInertialFramePosition=[0, 0, 0],
+            linkMasses=[0.0] * n, linkCollisionShapeIndices=[s[0] for s in link_shapes],
+            linkVisualShapeIndices=[s[1] for s in link_shapes], linkPositions=[centre for _, centre in links],
+            linkOrientations=[[0, 0, 0, 1]] * n, linkInertialFramePositions=[[0, 0, 0]] * n,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * n, linkParentIndices=[0] * n,
+            linkJointTypes=[pybullet.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n)
+
+    def make_robot_bodies(self, bodies: tuple[int, ...], self_collision: list[tuple[int, int, int, int]]) -> None:
+        """Put every link of `bodies` in the robot group (they collide with the scene only), then enable the listed
+        (bodyA, bodyB, linkA, linkB) robot-robot pairs."""
+        c = self.client
+        for body in bodies:
+            for link in range(-1, c.getNumJoints(body)):
+                c.setCollisionFilterGroupMask(body, link, ROBOT_GROUP, SCENE_GROUP)
+        for a, b, la, lb in self_collision:
+            c.setCollisionFilterPair(a, b, la, lb, 1)
+
+    def inertial_offset(self, body: int) -> np.ndarray:
+        """Where PyBullet places `body`'s base frame relative to its URDF frame (its inertial frame position)."""
+        return np.array(self.client.getDynamicsInfo(body, -1)[3])
+
+    def set_pose(self, body: int, xyz: tuple[float, float, float], yaw: float) -> None:
+        self.client.resetBasePositionAndOrientation(body, xyz, (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)))
+
+    def set_joint(self, body: int, joint: int, q: float) -> None:
+        self.client.resetJointState(body, joint, q)
+
+    def link_frame(self, body: int, link: int) -> tuple[np.ndarray, np.ndarray]:
+        """World position [3] and rotation matrix [3, 3] of a link's frame (forward kinematics)."""
+        state = self.client.getLinkState(body, link, computeForwardKinematics=True)
+        return np.array(state[4]), np.array(self.client.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+
+    def link_aabb(self, body: int, link: int) -> tuple[float, ...]:
+        """(xmin, ymin, zmin, xmax, ymax, zmax) of a link."""
+        lo, hi = self.client.getAABB(body, link)
+        return (*lo, *hi)
+
+    def distance(self, body_a: int, body_b: int, link_b: int, max_dist_m: float) -> float:
+        """Smallest distance between `body_a` and link `link_b` of `body_b`, capped at `max_dist_m`."""
+        pts = self.client.getClosestPoints(body_a, body_b, max_dist_m, linkIndexB=link_b)
+        return min((pt[8] for pt in pts), default=max_dist_m)
 
     def add_marker(self, radius_m: float, rgba: tuple[float, float, float, float]) -> int:
         """A visual-only sphere (no collision shape: rays and contacts ignore it)."""
