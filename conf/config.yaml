@@ -13,6 +13,8 @@ seed: 0
 device: auto              # learner device: auto (cuda if available) | cpu | cuda; sims always run on the CPU
 run_name: ${env.name}-${reward.name}-s${seed}
 resume: null              # a run directory to continue from checkpoints/latest.pt; auto: this run dir if it has one
+fork: null                # start from another run's checkpoint (run dir or .pt; same env, reward, network) with this
+                          # run's other settings, frames counted on from it (e.g. switch the ADR on after learning)
 checkpoint_every: 10      # PPO iterations between numbered checkpoints; latest.pt is rewritten every iteration
 checkpoint_keep: 20       # newest numbered checkpoints kept (older ones are deleted); 0 keeps them all
 progress: true            # tqdm progress bar on stderr

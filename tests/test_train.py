@@ -134,3 +134,24 @@ def test_resume_of_a_run_stored_before_a_reward_key_existed(tmp_path):
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]
     assert torch.load(latest, weights_only=True)["frames"] == 1024
+
+
+def test_fork_continues_another_runs_checkpoint_with_a_new_adr(tmp_path):
+    """fork=<run>: weights, optimiser, running statistics and the frame count come from the source run; the ADR and
+    budget from the new config; the curves start at frame 0 with the source's rows."""
+    src, dst = tmp_path / "fixed", tmp_path / "adr"
+    run(src, "agent=ppo_fast", "adr=fixed", "budget.frames=1024", "logger=csv")
+    run(dst, "agent=ppo_fast", "adr=tolerance", "adr.tolerance_start_m=5.0", "adr.tolerance_end_m=1.0",
+        "adr.steps=4", f"fork={src}", "budget.frames=2048", "logger=csv")
+    a, b = rows(src), rows(dst)
+    assert [int(x["iteration"]) for x in b] == [1, 2, 3, 4] and int(b[-1]["frames"]) == 2048
+    assert b[:2] == a  # the source's part of the curve, copied
+    assert float(b[2]["adr/tolerance"]) == 5.0  # the new run's ADR starts at its own start
+    s = torch.load(src / "checkpoints" / "latest.pt", weights_only=True)
+    d = torch.load(dst / "checkpoints" / "latest.pt", weights_only=True)
+    assert d["config"]["fork"] == str(src) and d["frames"] == 2048
+    # the observation statistics kept counting from the source's
+    assert float(d["model"]["module.0.module.count"]) == pytest.approx(float(s["model"]["module.0.module.count"]) + 1024)
+    bad = subprocess.run([sys.executable, "-m", "wbc.run", *SMOKE, f"fork={tmp_path / 'nowhere'}",
+                          f"hydra.run.dir={tmp_path / 'x'}"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "fork=" in bad.stderr

@@ -136,6 +136,7 @@ class Config:
     device: str = "auto"
     run_name: str = "run"
     resume: Optional[str] = None
+    fork: Optional[str] = None
     checkpoint_every: int = 10
     checkpoint_keep: int = 20
     progress: bool = True
@@ -189,6 +190,12 @@ def check(cfg) -> str | None:
             return f"{key}={v} must be a finite number"
     if cfg.seed < 0:
         return f"seed={cfg.seed} must be >= 0"
+    if cfg.fork is not None:
+        from pathlib import Path
+
+        ck = Path(cfg.fork) / "checkpoints" / "latest.pt" if Path(cfg.fork).is_dir() else Path(cfg.fork)
+        if not ck.is_file():
+            return f"fork={cfg.fork}: no checkpoint there (a run directory with checkpoints/latest.pt, or a .pt file)"
     for key in ("agent.lr", "agent.lr_end", "agent.clip_epsilon", "agent.gae_lambda", "agent.adam_eps",
                 "agent.max_grad_norm", "agent.epochs", "agent.minibatches", "agent.obs_clip", "agent.reward_clip", "budget.frames", "budget.num_workers",
                 "budget.sims_per_worker", "budget.steps_per_sim", "adr.tolerance_start_m", "adr.tolerance_end_m",

@@ -11,6 +11,7 @@ import contextlib
 import copy
 import logging
 import math
+import shutil
 import sys
 import time
 from functools import partial
@@ -202,8 +203,24 @@ def _train(cfg: dict, run_dir: Path) -> dict:
         torch.set_rng_state(state["torch_rng"])
         frames, iteration, wandb_id = int(state["frames"]), int(state["iteration"]), state.get("wandb_id")
         log.info("resumed from %s at iteration %d, %d frames", source, iteration, frames)
-    metrics_csv = MetricsCSV(run_dir / "metrics.csv", resume_iteration=iteration if cfg.get("resume") else None)
-    episodes_csv = MetricsCSV(run_dir / "episodes.csv", resume_iteration=frames if cfg.get("resume") else None,
+    elif cfg.get("fork"):
+        # a new run that starts where another one stands (same env, reward and network), with this run's ADR,
+        # budget and the rest of its config: e.g. switch the tolerance ADR on once a fixed-tolerance run has learned
+        source = fork_checkpoint(cfg["fork"])
+        state = load_checkpoint(source, expect=cfg)
+        actor_critic.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        if reward_scaler is not None and state.get("reward_scaler") is not None:
+            reward_scaler.load_state_dict(state["reward_scaler"])
+        torch.set_rng_state(state["torch_rng"])
+        frames, iteration = int(state["frames"]), int(state["iteration"])
+        for name in ("metrics.csv", "episodes.csv"):  # the curves start at frame 0, with the source's part
+            if (source.parent.parent / name).is_file():
+                shutil.copyfile(source.parent.parent / name, run_dir / name)
+        log.info("forked from %s at iteration %d, %d frames", source, iteration, frames)
+    continuing = bool(cfg.get("resume") or cfg.get("fork"))
+    metrics_csv = MetricsCSV(run_dir / "metrics.csv", resume_iteration=iteration if continuing else None)
+    episodes_csv = MetricsCSV(run_dir / "episodes.csv", resume_iteration=frames if continuing else None,
                               key="frame")
     lg = cfg["logger"]
     wandb_run = None
@@ -323,6 +340,12 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     training_curves(run_dir / "metrics.csv", run_dir / "plots")
     _evaluate_after_training(cfg, run_dir)
     return row
+
+
+def fork_checkpoint(fork: str) -> Path:
+    """The checkpoint a `fork=` value names: a run directory (its checkpoints/latest.pt) or a .pt file."""
+    path = Path(fork)
+    return path / "checkpoints" / "latest.pt" if path.is_dir() else path
 
 
 def _resume_state(latest: Path, cfg: dict) -> tuple[Path, dict]:
