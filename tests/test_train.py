@@ -155,3 +155,18 @@ def test_fork_continues_another_runs_checkpoint_with_a_new_adr(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "wbc.run", *SMOKE, f"fork={tmp_path / 'nowhere'}",
                           f"hydra.run.dir={tmp_path / 'x'}"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "fork=" in bad.stderr
+
+
+def test_start_curriculum_run_records_its_library_and_logs_the_fraction(tmp_path):
+    d = tmp_path / "run"
+    run(d, "agent=ppo_fast", "start=reverse", "start.episodes=2", "start.step=0.5", "budget.frames=1024",
+        "logger=csv", "evaluation.workers=1")
+    r = rows(d)
+    assert (d / "start_library.pkl").is_file()
+    assert [float(x["start/fraction"]) for x in r][0] == 0.0
+    state = torch.load(d / "checkpoints" / "latest.pt", weights_only=True)
+    assert 0.0 <= state["start"]["fraction"] <= 1.0 and len(state["start"]["buffers"]) == 4  # smoke: 4 sims
+    with open(d / "episodes.csv", newline="") as f:
+        episodes = list(csv.DictReader(f))
+    # starts at the end of solved episodes: short episodes, most of them successes at 0.5 m
+    assert episodes and sum(int(e["success"]) for e in episodes) > 0

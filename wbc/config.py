@@ -66,6 +66,18 @@ class AdrCfg:
 
 
 @dataclass
+class StartCfg:
+    enabled: bool = False
+    episodes: int = 64
+    seed: int = 500000
+    tolerance_m: float = 0.05
+    step: float = 0.05
+    advance_at: float = 0.63
+    retreat_at: float = 0.10
+    window: int = 5
+
+
+@dataclass
 class AgentCfg:
     name: str = "ppo"
     lr: float = 2.5e-4
@@ -128,6 +140,7 @@ class Config:
     env: EnvCfg = MISSING
     reward: RewardCfg = MISSING
     adr: AdrCfg = MISSING
+    start: StartCfg = field(default_factory=StartCfg)
     agent: AgentCfg = MISSING
     budget: BudgetCfg = MISSING
     logger: LoggerCfg = MISSING
@@ -199,10 +212,12 @@ def check(cfg) -> str | None:
     for key in ("agent.lr", "agent.lr_end", "agent.clip_epsilon", "agent.gae_lambda", "agent.adam_eps",
                 "agent.max_grad_norm", "agent.epochs", "agent.minibatches", "agent.obs_clip", "agent.reward_clip", "budget.frames", "budget.num_workers",
                 "budget.sims_per_worker", "budget.steps_per_sim", "adr.tolerance_start_m", "adr.tolerance_end_m",
-                "adr.steps", "adr.window", "env.timeout_s", "checkpoint_every", "reward.hold_time_s", "torch_threads", "budget.eval_episodes",
+                "adr.steps", "adr.window", "start.episodes", "start.tolerance_m", "start.step", "start.window", "env.timeout_s", "checkpoint_every", "reward.hold_time_s", "torch_threads", "budget.eval_episodes",
                 "evaluation.workers"):
         if (msg := _positive(cfg, key)) is not None:
             return msg
+    if cfg.start.retreat_at >= cfg.start.advance_at or not 0 <= cfg.start.retreat_at or cfg.start.advance_at > 1:
+        return f"start: need 0 <= start.retreat_at ({cfg.start.retreat_at}) < start.advance_at ({cfg.start.advance_at}) <= 1"
     for key in ("agent.gamma", "agent.gae_lambda", "env.prob_new_layout", "env.prob_proceed", "adr.shrink_at",
                 "adr.grow_at", "agent.lr_hold_fraction", "agent.lr_decay_end_fraction"):
         v = _get(cfg, key)

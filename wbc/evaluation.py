@@ -36,6 +36,8 @@ class EpisodeResult:
     final_goal_dist_m: float
     steps: int
     ret: float
+    scene: Any = None  # with `record_states`: the episode's layout (wbc.sim.scenes.Scene)
+    states: np.ndarray | None = None  # with `record_states`: robot (x, y, yaw, q1, q4) at reset and after each step
 
 
 @dataclass
@@ -52,6 +54,7 @@ class EvalJob:
     torch_seed: int = 0
     video_dir: str | None = None
     video_episodes: int = 0
+    record_states: bool = False
 
 
 def _load_policy(checkpoint: str, sim):
@@ -100,7 +103,8 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
         obs[i] = o
         if ctrls is not None:
             ctrls[i].reset()
-        active[i] = {"seed": seed, "ret": 0.0, "steps": 0}
+        active[i] = {"seed": seed, "ret": 0.0, "steps": 0, "states": [_robot_state(envs[i])] if job.record_states
+                     else None}
 
     for i in range(n_par):
         if queue:
@@ -125,11 +129,15 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
             a = active[i]
             a["ret"] += r
             a["steps"] += 1
+            if a["states"] is not None:
+                a["states"].append(_robot_state(envs[i]))
             if render and i == 0 and videos_done < job.video_episodes and a["steps"] % 4 == 1:
                 frames.append(envs[0].render())
             if te or tr:
                 results.append(EpisodeResult(a["seed"], info["termination"], bool(info["is_success"]),
-                                             float(info["goal_dist_m"]), a["steps"], float(a["ret"])))
+                                             float(info["goal_dist_m"]), a["steps"], float(a["ret"]),
+                                             envs[i].scene if job.record_states else None,
+                                             np.array(a["states"]) if job.record_states else None))
                 if render and i == 0 and videos_done < job.video_episodes:
                     videos_done += 1
                 active[i] = None
@@ -149,6 +157,10 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
     return results
 
 
+def _robot_state(env) -> np.ndarray:
+    return np.concatenate([env.robot.pose, env.robot.q])
+
+
 def summarise(results: list[EpisodeResult], dt_s: float) -> dict[str, Any]:
     n = len(results)
     k = sum(r.success for r in results)
@@ -161,27 +173,43 @@ def summarise(results: list[EpisodeResult], dt_s: float) -> dict[str, Any]:
             "mean_return": float(np.mean([r.ret for r in results])) if n else None}
 
 
+def _jobs(env_id: str, env_kwargs: dict, tolerance_m: float, seeds: list[int], policy: str, checkpoint: str | None,
+          workers: int, video_dir: str | None = None, video_episodes: int = 0,
+          record_states: bool = False) -> list[EvalJob]:
+    shares = [seeds[w::workers] for w in range(workers) if seeds[w::workers]]
+    return [EvalJob(env_id, env_kwargs, float(tolerance_m), share, policy, checkpoint, torch_seed=seeds[0] + 7919 * w,
+                    video_dir=video_dir if w == 0 else None, video_episodes=video_episodes if w == 0 else 0,
+                    record_states=record_states) for w, share in enumerate(shares)]
+
+
+def _run(jobs: list[EvalJob], workers: int) -> list[list[EpisodeResult]]:
+    if workers > 1:
+        with mp.get_context("spawn").Pool(workers) as pool:
+            return pool.map(run_job, jobs)
+    return [run_job(j) for j in jobs]
+
+
+def rollouts(env_id: str, env_kwargs: dict, tolerance_m: float, seeds: list[int], policy: str,
+             checkpoint: str | None, workers: int, record_states: bool = False) -> list[EpisodeResult]:
+    """Episodes at these reset seeds, split over `workers` processes, in seed order."""
+    jobs = _jobs(env_id, env_kwargs, tolerance_m, seeds, policy, checkpoint, workers, record_states=record_states)
+    return sorted((r for out in _run(jobs, workers) for r in out), key=lambda r: r.seed)
+
+
 def evaluate(env_id: str, env_kwargs: dict, tolerances: list[float], episodes: int, seed: int, policies: list[str],
              checkpoint: str | None, workers: int, dt_s: float = 0.04, video_dir: str | None = None,
              video_episodes: int = 0) -> dict:
-    """{policy: {tolerance: summary}} over `episodes` fresh episodes per tolerance (seeds seed .. seed+episodes-1)."""
-    jobs, keys = [], []
+    """{policy: {tolerance: summary}} over `episodes` fresh episodes per tolerance (seeds seed .. seed+episodes-1);
+    every (policy, tolerance) share goes to one pool of `workers` processes."""
     seeds = list(range(seed, seed + episodes))
+    jobs, keys = [], []
     for policy in policies:
-        for tol in tolerances:
-            shares = [seeds[w::workers] for w in range(workers) if seeds[w::workers]]
-            for w, share in enumerate(shares):
-                jobs.append(EvalJob(env_id, env_kwargs, float(tol), share, policy, checkpoint,
-                                    torch_seed=seed + 7919 * w, video_dir=video_dir if w == 0 else None,
-                                    video_episodes=video_episodes if w == 0 else 0))
-                keys.append((policy, float(tol)))
-    if workers > 1:
-        with mp.get_context("spawn").Pool(workers) as pool:
-            outputs = pool.map(run_job, jobs)
-    else:
-        outputs = [run_job(j) for j in jobs]
+        for tol in map(float, tolerances):
+            share = _jobs(env_id, env_kwargs, tol, seeds, policy, checkpoint, workers, video_dir, video_episodes)
+            jobs += share
+            keys += [(policy, tol)] * len(share)
     grouped: dict[tuple[str, float], list[EpisodeResult]] = {}
-    for key, out in zip(keys, outputs):
+    for key, out in zip(keys, _run(jobs, workers)):
         grouped.setdefault(key, []).extend(out)
     return {policy: {f"{tol:g}": summarise(sorted(grouped[(policy, tol)], key=lambda r: r.seed), dt_s)
                      for tol in map(float, tolerances)} for policy in policies}

@@ -28,6 +28,7 @@ from wbc.agent.models import actor_critic_for
 from wbc.agent.ppo import learning_rate, make_loss, make_optimizer, pick_precision
 from wbc.agent.reward_scaling import RewardScaler
 from wbc.curriculum.adr import ToleranceADR
+from wbc.curriculum.starts import StartCurriculum, record_library
 from wbc.envs.batched import make_batched_env
 from wbc.envs.wbc_env import TERMINATIONS, WBCEnv
 from wbc.runlog import (CHECKPOINT_VERSION, CheckpointError, ForeignCheckpointError, MetricsCSV, WandbRun,
@@ -70,9 +71,10 @@ def pick_device(name: str) -> torch.device:
     return torch.device(name)
 
 
-def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed: int):
+def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed: int, extra_env_kwargs=None):
     b = cfg["budget"]
-    make = partial(make_batched_env, cfg["env"]["id"], b["sims_per_worker"], env_kwargs(cfg))
+    make = partial(make_batched_env, cfg["env"]["id"], b["sims_per_worker"], {**env_kwargs(cfg),
+                                                                                 **(extra_env_kwargs or {})})
     common = dict(frames_per_batch=frames_per_batch, total_frames=total_frames, split_trajs=False,
                   auto_register_policy_transforms=False)
     if b["num_workers"] == 1:
@@ -85,12 +87,13 @@ def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed
     return collector
 
 
-def _push_tolerance(collector, tolerance: float, num_workers: int) -> None:
-    """Every sim in every worker gets the ADR tolerance before the next batch is collected."""
+def _push(collector, method: str, value: float, num_workers: int) -> None:
+    """Call `method(value)` on every sim in every worker before the next batch is collected (the ADR tolerance,
+    the start curriculum's fraction)."""
     if num_workers == 1:
-        collector.env.set_tolerance(tolerance)
+        getattr(collector.env, method)(value)
     else:
-        collector.map_fn("env.set_tolerance", list_of_args=[(tolerance,)] * num_workers)
+        collector.map_fn(f"env.{method}", list_of_args=[(value,)] * num_workers)
 
 
 def _episode_rows(batch: TensorDict, frames_before: int) -> list[dict]:
@@ -185,6 +188,10 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     a = cfg["adr"]
     adr = ToleranceADR(a["tolerance_start_m"], a["tolerance_end_m"], a["steps"], a["shrink_at"], a["grow_at"],
                        a["window"], num_sims=num_sims, enabled=a["enabled"])
+    st = cfg["start"]
+    starts = StartCurriculum(st["step"], st["advance_at"], st["retreat_at"], st["window"], num_sims,
+                             enabled=st["enabled"])
+    library = _start_library(cfg, run_dir) if st["enabled"] else None
 
     # ---------------------------------------------------------------- resume
     frames, iteration, wandb_id = 0, 0, None
@@ -198,6 +205,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
         actor_critic.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         adr.load_state_dict(state["adr"])
+        if starts.enabled:
+            starts.load_state_dict(state["start"])
         if reward_scaler is not None:
             reward_scaler.load_state_dict(state["reward_scaler"])
         torch.set_rng_state(state["torch_rng"])
@@ -237,10 +246,14 @@ def _train(cfg: dict, run_dir: Path) -> dict:
             wandb_run.finish()
         _evaluate_after_training(cfg, run_dir, skip_existing=True)
         return {}
-    # A resumed run draws fresh episodes: its sims are re-seeded from the iteration it resumes at.
+    # A resumed run draws fresh episodes: its sims are re-seeded from the iteration it resumes at. The sims' first
+    # reset happens inside the collector, so the start curriculum's fraction goes in with their constructor.
+    start_kwargs = {"start_library": str(library), "start_fraction": starts.fraction} if library else {}
     collector = _collector(cfg, policy, frames_per_batch, math.ceil(remaining / frames_per_batch) * frames_per_batch,
-                           seed=cfg["seed"] + 1009 * iteration)
-    _push_tolerance(collector, adr.tolerance, budget["num_workers"])
+                           seed=cfg["seed"] + 1009 * iteration, extra_env_kwargs=start_kwargs)
+    _push(collector, "set_tolerance", adr.tolerance, budget["num_workers"])
+    if starts.enabled:
+        _push(collector, "set_start_fraction", starts.fraction, budget["num_workers"])
     buffer = ReplayBuffer(storage=LazyTensorStorage(frames_per_batch, device=device),
                           sampler=SamplerWithoutReplacement(), batch_size=minibatch_size)
     log.info("training %s: %d frames, %d sims, %d frames per batch, %d epochs x %d minibatches, device %s",
@@ -291,12 +304,18 @@ def _train(cfg: dict, run_dir: Path) -> dict:
             learn_s = time.perf_counter() - t_learn
             # ------------------------------------------------------ curriculum
             episode_stats, outcomes = _episode_metrics(batch.cpu(), term_names)
-            tol_used = adr.tolerance
-            adr.update(outcomes)
-            _push_tolerance(collector, adr.tolerance, budget["num_workers"])
+            tol_used, start_used = adr.tolerance, starts.fraction
+            if starts.done:  # the tolerance ADR acts once the start curriculum has reached the spawn
+                adr.update(outcomes)
+            else:
+                starts.update(outcomes)
+            _push(collector, "set_tolerance", adr.tolerance, budget["num_workers"])
+            if starts.enabled:
+                _push(collector, "set_start_fraction", starts.fraction, budget["num_workers"])
             # ------------------------------------------------------ log
             row = {"iteration": iteration, "frames": frames, "adr/tolerance": tol_used,
                    "adr/next_tolerance": adr.tolerance, "adr/success_rate": adr.success_rate, "lr": lr,
+                   "start/fraction": start_used, "start/success_rate": starts.success_rate,
                    "time/fps": batch.numel() / (collect_s + learn_s), "time/collect_fps": batch.numel() / collect_s,
                    "time/collect_s": collect_s, "time/learn_s": learn_s,
                    **{f"loss/{k}" if k.startswith("loss") else f"train/{k}": v / n_updates for k, v in sums.items()},
@@ -315,7 +334,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
                      "optimizer": optimizer.state_dict(), "adr": adr.state_dict(), "frames": frames,
                      "iteration": iteration, "torch_rng": torch.get_rng_state(), "config": cfg,
                      "wandb_id": wandb_run.id if wandb_run else None,
-                     "reward_scaler": reward_scaler.state_dict() if reward_scaler is not None else None}
+                     "reward_scaler": reward_scaler.state_dict() if reward_scaler is not None else None,
+                     "start": starts.state_dict()}
             atomic_torch_save(state, run_dir / "checkpoints" / "latest.pt")
             if iteration % cfg["checkpoint_every"] == 0:
                 atomic_torch_save(state, run_dir / "checkpoints" / f"iter_{iteration:06d}.pt")
@@ -340,6 +360,22 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     training_curves(run_dir / "metrics.csv", run_dir / "plots")
     _evaluate_after_training(cfg, run_dir)
     return row
+
+
+def _start_library(cfg: dict, run_dir: Path) -> Path:
+    """run_dir/start_library.pkl: the scripted controller's solved episodes (recorded once per run)."""
+    from wbc.evaluation import eval_env_kwargs
+
+    path = run_dir / "start_library.pkl"
+    if not path.is_file():
+        st = cfg["start"]
+        t = time.perf_counter()
+        lib = record_library(cfg["env"]["id"], eval_env_kwargs(cfg["env"], cfg["reward"]), st["episodes"],
+                             st["seed"], st["tolerance_m"], cfg["evaluation"]["workers"])
+        lib.save(path)
+        log.info("start library: %d solved scripted episodes of %d in %.0f s -> %s", len(lib.states),
+                 st["episodes"], time.perf_counter() - t, path)
+    return path
 
 
 def fork_checkpoint(fork: str) -> Path:

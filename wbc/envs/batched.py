@@ -66,6 +66,10 @@ class BatchedWBCEnv(EnvBase):
         for s in self.sims:
             s.set_tolerance(tolerance_m)
 
+    def set_start_fraction(self, fraction: float) -> None:
+        for s in self.sims:
+            s.set_start_fraction(fraction)
+
     def get_tolerance(self) -> float:
         return self.sims[0].tolerance_m
 

@@ -12,6 +12,7 @@ import math
 import time
 import types
 import typing
+from pathlib import Path as FilePath
 from typing import Any, Mapping
 
 import gymnasium as gym
@@ -102,6 +103,8 @@ class WBCEnv(gym.Env):
         hpf_cells_per_m: float = 8.0,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 360),
+        start_library: str | None = None,
+        start_fraction: float = 1.0,
     ) -> None:
         super().__init__()
         self._configure(**{k: v for k, v in locals().items() if k not in ("self", "__class__")})
@@ -122,7 +125,7 @@ class WBCEnv(gym.Env):
     def _configure(self, scene, reward, reward_weights, tolerance_m, timeout_s, hold_time_s, hold_distance_shape,
                    path_progress, safety_threshold_m, scene_params, robot_params, lidar_params, obs_noise, action_noise,
                    goal_obs_noise, vel_obs_noise, prob_new_layout, prob_proceed, hpf_cells_per_m, render_mode,
-                   render_size) -> None:
+                   render_size, start_library, start_fraction) -> None:
         """Check every keyword and set the plain attributes (no PyBullet here)."""
         if scene not in ("corridor", "gap", "gap_test"):
             raise ValueError(f"scene: {scene!r} not in ('corridor', 'gap', 'gap_test')")
@@ -172,6 +175,10 @@ class WBCEnv(gym.Env):
         self.prob_new_layout, self.prob_proceed = float(prob_new_layout), float(prob_proceed)
         self.render_mode, self.render_size = render_mode, tuple(render_size)
         self.hpf_cells_per_m = float(hpf_cells_per_m)
+        if start_library is not None and not FilePath(start_library).is_file():
+            raise ValueError(f"start_library: {start_library} is not a file")
+        self.start_library_path = start_library
+        self.set_start_fraction(start_fraction)  # the reverse start curriculum (wbc.curriculum.starts); 1 = off
 
     def _build(self) -> None:
         """World, robot, sensors, planner and spaces."""
@@ -194,6 +201,7 @@ class WBCEnv(gym.Env):
         self._box_low, self._box_high = self.observation_space.low, self.observation_space.high
 
         self.scene: scenes.Scene | None = None
+        self._starts = None  # the start library, loaded at the first curriculum start
         self._boxes_in_world: tuple | None = None
         self._last_termination: str | None = None
         self.path: Path | None = None
@@ -209,6 +217,15 @@ class WBCEnv(gym.Env):
             raise ValueError(f"action {action!r} is not in {self.action_space} (integer bins 0..{self.robot_p.n_bins - 1},"
                              f" shape {self.action_space.shape})")
         return a
+
+    def set_start_fraction(self, fraction: float) -> None:
+        """Reverse start curriculum (needs `start_library`): resets start in the last `fraction` of a solved scripted
+        episode; 1 (the default) spawns as the paper's env does."""
+        if not 0.0 <= fraction <= 1.0:
+            raise ValueError(f"start fraction: {fraction!r} not in [0, 1]")
+        if fraction < 1.0 and self.start_library_path is None:
+            raise ValueError("set_start_fraction: this env was made without start_library")
+        self.start_fraction = float(fraction)
 
     def set_tolerance(self, tolerance_m: float) -> None:
         """Goal tolerance d_h in metres, used from the next step on (ADR drives it)."""
@@ -239,6 +256,8 @@ class WBCEnv(gym.Env):
         if proceed:
             # Continuous mode (SPEC §5.1): keep world and robot state, draw a new goal.
             self._set_scene(scenes.corridor_new_goal(rng, self.scene_p, self.scene))
+        elif self.start_fraction < 1.0:
+            self._start_from_library(rng)
         else:
             self._spawn(rng, new_layout=seed is not None or self.scene is None
                         or rng.uniform() < self.prob_new_layout)
@@ -272,6 +291,15 @@ class WBCEnv(gym.Env):
             self._boxes_in_world = scene.boxes
         g = scene.goal
         self.world.move(self._goal_marker, g[:3])
+
+    def _start_from_library(self, rng: np.random.Generator) -> None:
+        if self._starts is None:
+            from wbc.curriculum.starts import StartLibrary
+
+            self._starts = StartLibrary.load(self.start_library_path)
+        scene, state = self._starts.sample(rng, self.start_fraction)
+        self._set_scene(scene)
+        self.robot.reset(*state)
 
     def _spawn(self, rng: np.random.Generator, new_layout: bool) -> None:
         for attempt in range(MAX_LAYOUTS):
