@@ -11,6 +11,7 @@ Medians over `--rounds`; writes JSON (default: next to this script).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import platform
 import statistics
@@ -66,7 +67,8 @@ def collector_fps(env_id: str, sims: int, steps: int, workers: int, policy, batc
     return frames / dt
 
 
-def learner_sps(ac, batch, device: torch.device, minibatches: int) -> float:
+def learner_sps(ac, batch, device: torch.device, minibatches: int, dtype: torch.dtype | None = None) -> float:
+    """Samples/s of one PPO epoch; `dtype=torch.bfloat16` autocasts the network as `agent.precision=bf16` does."""
     loss_fn, gae = make_loss(ac, AGENT)
     opt = make_optimizer(loss_fn.parameters(), AGENT)
     batch = batch.to(device)
@@ -79,7 +81,8 @@ def learner_sps(ac, batch, device: torch.device, minibatches: int) -> float:
         torch.cuda.synchronize()
     t = time.perf_counter()
     for _ in range(minibatches):
-        out = loss_fn(rb.sample())
+        with torch.autocast(device.type, dtype=dtype) if dtype is not None else contextlib.nullcontext():
+            out = loss_fn(rb.sample())
         loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
         opt.zero_grad()
         loss.backward()
@@ -118,9 +121,15 @@ def main() -> None:
     env.close()
     torch.set_num_threads(1)  # a MultiSyncCollector's shutdown raises the thread count again
     cpu = med(learner_sps(ac, batch, torch.device("cpu"), args.minibatches) for _ in range(args.rounds))
+    # fp32 and bf16 rounds interleaved, so that both see the same machine load
+    pairs = [(learner_sps(ac, batch, torch.device("cpu"), args.minibatches),
+              learner_sps(ac, batch, torch.device("cpu"), args.minibatches, torch.bfloat16)) for _ in range(args.rounds)]
+    bf16 = med(b for _, b in pairs)
+    bf16_ratio = med(b / f for f, b in pairs)
     res = {"raw_env_steps_per_s": raw, "collector_frames_per_s": {str(w): v for w, v in col.items()},
            "collector_over_raw_1_worker": col.get(1, float("nan")) / raw if 1 in col else None,
-           "learner_samples_per_s_cpu": cpu}
+           "learner_samples_per_s_cpu": cpu, "learner_samples_per_s_cpu_bf16": bf16,
+           "learner_bf16_over_fp32_cpu": bf16_ratio}
     if device.type == "cuda":
         ac.module.to(device)
         gpu = med(learner_sps(ac, batch, device, args.minibatches) for _ in range(args.rounds))
@@ -139,7 +148,8 @@ def main() -> None:
     for w, v in col.items():
         print(f"collector {w} worker{'s' if w > 1 else ' '} {v:9.0f} frames/s" +
               (f"  ({v / raw:.2f} of raw)" if w == 1 else ""))
-    print(f"learner (cpu)      {cpu:9.0f} samples/s per epoch")
+    print(f"learner (cpu)      {cpu:9.0f} samples/s per epoch (fp32)")
+    print(f"learner (cpu bf16) {bf16:9.0f} samples/s per epoch ({bf16_ratio:.2f}x fp32, median of paired rounds)")
     if "learner_samples_per_s_cuda" in res:
         print(f"learner (cuda)     {res['learner_samples_per_s_cuda']:9.0f} samples/s ({res['learner_cuda_over_cpu']:.1f}x)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
