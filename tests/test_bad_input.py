@@ -3,6 +3,7 @@
 client) is patched to fail the test if anything builds a simulator."""
 
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -172,3 +173,56 @@ def test_numpy_scalars_are_accepted(make_env):
     assert env.unwrapped.tolerance_m == pytest.approx(0.1)
     with pytest.raises(ValueError, match="tolerance_m"):
         env.unwrapped.set_tolerance(np.float64("nan"))
+
+
+# ------------------------------------------------------------------ wbc.evaluate
+@pytest.fixture
+def gap_run(tmp_path):
+    """A run directory as the trainer leaves it: .hydra/config.yaml and an (untrained) checkpoint."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from wbc import config as schema
+    from wbc.agent.models import make_actor_critic
+    from wbc.runlog import CHECKPOINT_VERSION
+
+    schema.register()
+    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["budget=smoke"])
+    run = tmp_path / "gap-run"
+    (run / ".hydra").mkdir(parents=True)
+    (run / "checkpoints").mkdir()
+    OmegaConf.save(cfg, run / ".hydra" / "config.yaml")
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    ac = make_actor_critic(torch.zeros(412), torch.ones(412))
+    state = {"version": CHECKPOINT_VERSION, "model": ac.module.state_dict(), "config": plain, "frames": 0,
+             "iteration": 0}
+    torch.save(state, run / "checkpoints" / "latest.pt")
+    foreign = {**state, "config": {**plain, "env": {**plain["env"], "id": "wbc/Corridor-v0", "name": "corridor"}}}
+    torch.save(foreign, run / "checkpoints" / "corridor.pt")
+    return run
+
+
+def _evaluate(monkeypatch, args):
+    from wbc import evaluate as wbc_evaluate
+
+    monkeypatch.setattr(sys, "argv", ["wbc.evaluate", *args])
+    with pytest.raises(SystemExit) as exc:
+        wbc_evaluate.main()
+    return exc.value.code
+
+
+@pytest.mark.parametrize("args,named", [
+    (["checkpoint=corridor"], "trained with env.id='wbc/Corridor-v0'"),
+    (["out=/proc/wbc-nowhere/eval.json"], "out=/proc/wbc-nowhere/eval.json: cannot write there"),
+    (["eval_env=moon"], "eval_env=moon"),
+    (["seed=-5"], "seed=-5"),
+    (["tolerances=[nan]"], "tolerances=[nan]"),
+    (["checkpoint=nope"], "checkpoint=nope"),
+    (["policy=foo"], "policy='foo'"),
+], ids=["foreign-checkpoint", "unwritable-out", "eval-env", "seed", "nan-tolerance", "missing-checkpoint", "policy"])
+def test_evaluate_bad_input_is_one_line(gap_run, args, named, monkeypatch, capsys, no_simulator):
+    code = _evaluate(monkeypatch, [f"run={gap_run}", *args])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and named in err[0], err
+    assert not list(gap_run.glob("eval*.json"))  # nothing written into the run

@@ -28,8 +28,15 @@ def main(cfg: DictConfig) -> dict:
         _fail(f"tolerances={tolerances} must be positive numbers")
     if cfg.episodes < 1 or cfg.workers < 1:
         _fail(f"episodes={cfg.episodes} and workers={cfg.workers} must be >= 1")
-    if cfg.policy not in ("learned", "scripted"):
-        _fail(f"policy={cfg.policy!r} not in (learned, scripted)")
+    if cfg.seed < 0:
+        _fail(f"seed={cfg.seed} must be >= 0")
+    if cfg.policy not in ("learned", "scripted", "random"):
+        _fail(f"policy={cfg.policy!r} not in (learned, scripted, random)")
+    if cfg.eval_env is not None:
+        try:
+            eval_env_cfg = load_option("env", cfg.eval_env)
+        except ValueError as e:
+            _fail(f"eval_env={cfg.eval_env}: {e}")
     checkpoint, meta = None, {}
     if cfg.policy == "learned":
         if cfg.run is None:
@@ -52,11 +59,11 @@ def main(cfg: DictConfig) -> dict:
         meta = checkpoint_meta(state, run, ck)
         checkpoint = str(ck)
         reward_cfg = state["config"]["reward"]
-        env_cfg = state["config"]["env"] if cfg.eval_env is None else load_option("env", cfg.eval_env)
+        env_cfg = state["config"]["env"] if cfg.eval_env is None else eval_env_cfg
     else:
         if cfg.eval_env is None:
-            _fail("eval_env=<corridor|gap|gap_test> is required for policy=scripted")
-        env_cfg = load_option("env", cfg.eval_env)
+            _fail(f"eval_env=<corridor|gap|gap_test> is required for policy={cfg.policy}")
+        env_cfg = eval_env_cfg
         reward_cfg = load_option("reward", "clamp")
         run = None
     from wbc.envs.registration import ENV_IDS
