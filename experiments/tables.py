@@ -38,7 +38,8 @@ def load_runs(sweep: Path) -> tuple[list[dict], list[str]]:
         if not evals:
             missing.append(f"{d.name}: no eval-*.json (unfinished or failed)")
             continue
-        runs.append({"dir": d.name, "reward": cfg["reward"]["name"], "seed": cfg["seed"],
+        runs.append({"dir": d.name, "reward": cfg["reward"]["name"], "agent": cfg.get("agent", {}).get("name", "ppo"),
+                     "seed": cfg["seed"],
                      "budget": cfg["budget"]["name"], "frames": max(e.get("frames", 0) for e in evals.values()),
                      "target_frames": cfg["budget"]["frames"], "evals": evals})
     return runs, missing
@@ -77,9 +78,13 @@ def build(kind: str, sweep: Path) -> tuple[str, list[dict], dict]:
         columns = [("gap", f"{tol:g}"), ("gap_test", f"{tol:g}")]
         headers = [f"Gap-env-train ({tol:g} m)", f"Gap-env-test ({tol:g} m)"]
     rows_md, rows_csv = [], []
-    for reward in ("baseline", "clamp"):
-        mine = [r for r in runs if r["reward"] == reward]
-        for mode, label in (("sampled", reward), ("greedy", f"{reward} (greedy)")):
+    # one row pair per (reward, agent): the paper's agent is plain `clamp`, others `clamp (<agent>)`
+    groups = sorted({(r["reward"], r["agent"]) for r in runs}, key=lambda g: (g[0], g[1] != "ppo", g[1])) \
+        or [("baseline", "ppo"), ("clamp", "ppo")]
+    for reward, agent in groups:
+        mine = [r for r in runs if (r["reward"], r["agent"]) == (reward, agent)]
+        name = reward if agent == "ppo" else f"{reward} ({agent})"
+        for mode, label in (("sampled", name), ("greedy", f"{name} (greedy)")):
             cells = _cells(kind, [r["evals"] for r in mine], mode, columns)
             seeds = sorted(r["seed"] for r in mine)
             rows_md.append([label] + [_fmt(v) for v in cells] + [str(len(seeds))])
