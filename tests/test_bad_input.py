@@ -104,9 +104,9 @@ def _valid_state(cfg_env="wbc/Gap-v0"):
 
 @pytest.mark.parametrize("content,says", [
     (b"", "empty"),
-    (b"\x00\x01garbage" * 100, "refused by torch.load"),
-    ("truncated", "unreadable"),
-    ("foreign_class", "weights_only"),
+    (b"\x00\x01garbage" * 100, "corrupt"),
+    ("truncated", "unreadable, truncated or corrupt"),
+    ("foreign_class", "pickled object (numpy.random"),
     ("not_ours", "not a wbc training checkpoint"),
     ("old_version", "format version 0"),
 ], ids=["empty", "random-bytes", "truncated", "unsafe", "not-ours", "version"])

@@ -6,6 +6,7 @@ import csv
 import math
 import os
 import pickle
+import re
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -66,13 +67,15 @@ def load_checkpoint(path: Path, expect: Mapping[str, Any] | None = None) -> dict
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as e:
-        lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
-        first = next((ln for ln in lines if "WeightsUnpickler error" in ln), lines[0] if lines else type(e).__name__)
-        raise CheckpointError(f"checkpoint {path}: refused by torch.load(weights_only=True), it is corrupt or holds "
-                              f"more than tensors and plain data ({first[:160]})") from None
+        text = str(e)
+        found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", text)
+        what = (f"it holds a pickled object ({found.group(1)}), refused by torch.load(weights_only=True)" if found
+                else "corrupt: not a torch checkpoint (refused by torch.load(weights_only=True))")
+        raise CheckpointError(f"checkpoint {path}: {what}") from None
     except Exception as e:  # truncated zip, random bytes, ...: torch raises several types
-        first = str(e).strip().splitlines()[0] if str(e).strip() else ""
-        raise CheckpointError(f"checkpoint {path}: unreadable ({type(e).__name__}: {first[:160]})") from None
+        first = re.split(r"(?<=[.:])\s", str(e).strip(), maxsplit=1)[0][:120] if str(e).strip() else ""
+        raise CheckpointError(f"checkpoint {path}: unreadable, truncated or corrupt ({type(e).__name__}: {first})"
+                              ) from None
     if not isinstance(state, dict) or any(k not in state for k in CHECKPOINT_KEYS):
         missing = [k for k in CHECKPOINT_KEYS if not isinstance(state, dict) or k not in state]
         raise CheckpointError(f"checkpoint {path}: not a wbc training checkpoint (missing {', '.join(missing)})")
