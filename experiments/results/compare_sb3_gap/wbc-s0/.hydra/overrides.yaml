@@ -1,0 +1,9 @@
+- env=gap
+- reward=clamp
+- agent=ppo_fast
+- adr=fixed
+- budget=compare
+- seed=0
+- logger=csv
+- progress=false
+- resume=auto
