@@ -194,7 +194,8 @@ def report(root: Path, out: Path, env: str, frames_budget: int, window: int) -> 
         payload[learner] = entries
     for learner in ("wbc", "sb3"):
         f90 = [e["frames_to_90"] if e["frames_to_90"] is not None else math.inf for e in payload[learner]]
-        payload[f"{learner}_median_frames_to_90"] = float(np.median(f90)) if f90 else None
+        med = float(np.median(f90)) if f90 else math.inf
+        payload[f"{learner}_median_frames_to_90"] = med if math.isfinite(med) else None  # None: never (or no runs)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(payload, indent=1))
     _plot(payload, out.with_suffix(".png"))
