@@ -9,10 +9,13 @@ from wbc.curriculum.starts import StartCurriculum, StartLibrary, record_library
 def test_rule_advances_retreats_and_finishes():
     c = StartCurriculum(step=0.4, advance_at=0.6, retreat_at=0.2, window=2, num_sims=2)
     assert c.fraction == 0.0 and not c.done
-    assert c.update([(0, True), (1, True)]) == 0.4  # rate 1.0
-    assert c.update([(0, False), (1, False)]) == 0.4  # rate 0.5: hold
-    assert c.update([(0, False), (1, False)]) == 0.0  # rate 0.0 after an advance: one step back
-    assert c.update([]) == 0.0  # no advance remembered: no second step back
+    assert c.update([(0, True)]) == 0.0  # sim 1 has not finished an episode yet: no decision
+    assert c.update([(1, True)]) == 0.4  # rate 1.0 over both sims: advance, buffers cleared
+    assert c.update([(0, True)]) == 0.4  # the old outcomes no longer count: waits for sim 1 again
+    assert c.update([(1, False)]) == 0.4  # rate 0.5: hold (buffers kept)
+    assert c.update([(0, False), (1, False)]) == 0.4  # sims 0.5 and 0.0: rate 0.25, hold
+    assert c.update([(0, False), (1, False)]) == 0.0  # rate 0.0 after an advance: one step back, cleared
+    assert c.update([(0, False), (1, False)]) == 0.0  # no advance remembered since: no second step back
     assert [c.update([(0, True), (1, True)]) for _ in range(4)] == [0.0, 0.4, 0.8, 1.0]  # window refills first
     assert c.done
     assert c.update([(0, False), (1, False)]) == 1.0  # done is final

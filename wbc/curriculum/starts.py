@@ -83,15 +83,19 @@ class StartCurriculum:
             return self.fraction
         for sim, success in episodes:
             self.buffers[sim].append(1.0 if success else 0.0)
-        rate = self.success_rate
-        if rate is None:
+        if not all(self.buffers):  # every sim has finished an episode since the last change
             return self.fraction
+        rate = self.success_rate
         if rate >= self.advance_at:
             self.fraction = round(min(1.0, self.fraction + self.step), 10)
             self.last_advance = True
         elif rate <= self.retreat_at and self.last_advance:
             self.fraction = round(max(0.0, self.fraction - self.step), 10)
             self.last_advance = False
+        else:
+            return self.fraction
+        for b in self.buffers:
+            b.clear()
         return self.fraction
 
     def state_dict(self) -> dict:
