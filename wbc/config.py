@@ -63,6 +63,7 @@ class AdrCfg:
     shrink_at: float = 0.63
     grow_at: float = 0.10
     window: int = 5
+    update_every: int = 1
 
 
 @dataclass
@@ -212,7 +213,7 @@ def check(cfg) -> str | None:
     for key in ("agent.lr", "agent.lr_end", "agent.clip_epsilon", "agent.gae_lambda", "agent.adam_eps",
                 "agent.max_grad_norm", "agent.epochs", "agent.minibatches", "agent.obs_clip", "agent.reward_clip", "budget.frames", "budget.num_workers",
                 "budget.sims_per_worker", "budget.steps_per_sim", "adr.tolerance_start_m", "adr.tolerance_end_m",
-                "adr.steps", "adr.window", "start.episodes", "start.tolerance_m", "start.step", "start.window", "env.timeout_s", "checkpoint_every", "reward.hold_time_s", "torch_threads", "budget.eval_episodes",
+                "adr.steps", "adr.window", "adr.update_every", "start.episodes", "start.tolerance_m", "start.step", "start.window", "env.timeout_s", "checkpoint_every", "reward.hold_time_s", "torch_threads", "budget.eval_episodes",
                 "evaluation.workers"):
         if (msg := _positive(cfg, key)) is not None:
             return msg

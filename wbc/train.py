@@ -187,7 +187,7 @@ def _train(cfg: dict, run_dir: Path) -> dict:
                          else contextlib.nullcontext)
     a = cfg["adr"]
     adr = ToleranceADR(a["tolerance_start_m"], a["tolerance_end_m"], a["steps"], a["shrink_at"], a["grow_at"],
-                       a["window"], num_sims=num_sims, enabled=a["enabled"])
+                       a["window"], num_sims=num_sims, enabled=a["enabled"], update_every=a["update_every"])
     st = cfg["start"]
     starts = StartCurriculum(st["step"], st["advance_at"], st["retreat_at"], st["window"], num_sims,
                              enabled=st["enabled"])

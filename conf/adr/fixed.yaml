@@ -6,3 +6,4 @@ steps: 25
 shrink_at: 0.63
 grow_at: 0.10
 window: 5
+update_every: 1            # PPO iterations between decisions (16 at 2,048-frame batches = the reference's cadence)

@@ -65,3 +65,11 @@ def test_disabled_is_a_fixed_tolerance():
 def test_bad_parameters(kw):
     with pytest.raises(ValueError):
         ToleranceADR(**kw)
+
+
+def test_update_every_decides_only_every_kth_update():
+    adr = ToleranceADR(0.5, 0.05, 25, 0.63, 0.10, window=5, num_sims=1, update_every=3)
+    assert [adr.update([(0, True)]) for _ in range(6)] == [0.5, 0.5, 0.482, 0.482, 0.482, 0.464]
+    twin = ToleranceADR(0.5, 0.05, 25, 0.63, 0.10, window=5, num_sims=1, update_every=3)
+    twin.load_state_dict(adr.state_dict())
+    assert twin.calls == 6 and twin.update([(0, True)]) == 0.464
