@@ -18,7 +18,35 @@ from collections import deque
 from typing import Iterable
 
 
-class ToleranceADR:
+class SuccessBuffers:
+    """Per-sim ring buffers of the last `window` episode outcomes; the success signal of both curricula."""
+
+    def __init__(self, window: int, num_sims: int) -> None:
+        self.buffers = [deque(maxlen=window) for _ in range(num_sims)]
+
+    def record(self, episodes: Iterable[tuple[int, bool]]) -> None:
+        """Add finished episodes as (sim index, success)."""
+        for sim, success in episodes:
+            self.buffers[sim].append(1.0 if success else 0.0)
+
+    @property
+    def success_rate(self) -> float | None:
+        """Mean over sims (with at least one episode) of their buffer means; None before any episode."""
+        means = [sum(b) / len(b) for b in self.buffers if b]
+        return sum(means) / len(means) if means else None
+
+    def _buffers_state(self) -> list[list[float]]:
+        return [list(b) for b in self.buffers]
+
+    def _load_buffers(self, values: list[list[float]], what: str) -> None:
+        if len(values) != len(self.buffers):
+            raise ValueError(f"{what} state has {len(values)} sims, this run has {len(self.buffers)}")
+        for b, v in zip(self.buffers, values):
+            b.clear()
+            b.extend(float(x) for x in v)
+
+
+class ToleranceADR(SuccessBuffers):
     def __init__(self, start_m: float = 0.5, end_m: float = 0.05, steps: int = 25, shrink_at: float = 0.63,
                  grow_at: float = 0.10, window: int = 5, num_sims: int = 1, enabled: bool = True,
                  update_every: int = 1) -> None:
@@ -38,18 +66,7 @@ class ToleranceADR:
         self.calls = 0
         self.tolerance = self.start
         self.last_adaption = False
-        self.buffers = [deque(maxlen=self.window) for _ in range(num_sims)]
-
-    def record(self, episodes: Iterable[tuple[int, bool]]) -> None:
-        """Add finished episodes as (sim index, success)."""
-        for sim, success in episodes:
-            self.buffers[sim].append(1.0 if success else 0.0)
-
-    @property
-    def success_rate(self) -> float | None:
-        """Mean over sims (with at least one episode) of their buffer means; None before any episode."""
-        means = [sum(b) / len(b) for b in self.buffers if b]
-        return sum(means) / len(means) if means else None
+        super().__init__(self.window, num_sims)
 
     def update(self, episodes: Iterable[tuple[int, bool]] = ()) -> float:
         """Record the episodes of one PPO iteration, apply the rule once, return the (new) tolerance."""
@@ -70,14 +87,10 @@ class ToleranceADR:
 
     def state_dict(self) -> dict:
         return {"tolerance": self.tolerance, "last_adaption": self.last_adaption, "calls": self.calls,
-                "buffers": [list(b) for b in self.buffers]}
+                "buffers": self._buffers_state()}
 
     def load_state_dict(self, state: dict) -> None:
-        if len(state["buffers"]) != len(self.buffers):
-            raise ValueError(f"adr state has {len(state['buffers'])} sims, this run has {len(self.buffers)}")
+        self._load_buffers(state["buffers"], "adr")
         self.tolerance = float(state["tolerance"])
         self.last_adaption = bool(state["last_adaption"])
         self.calls = int(state.get("calls", 0))
-        for b, values in zip(self.buffers, state["buffers"]):
-            b.clear()
-            b.extend(float(v) for v in values)

@@ -12,12 +12,13 @@ ADR acts only after the start curriculum is done. Evaluation never uses it.
 from __future__ import annotations
 
 import pickle
-from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
 import numpy as np
+
+from wbc.curriculum.adr import SuccessBuffers
 
 
 @dataclass
@@ -59,30 +60,24 @@ def record_library(env_id: str, env_kwargs: dict, episodes: int, seed: int, tole
     return StartLibrary([r.scene for r in solved], [r.states for r in solved])
 
 
-class StartCurriculum:
+class StartCurriculum(SuccessBuffers):
     def __init__(self, step: float, advance_at: float, retreat_at: float, window: int, num_sims: int,
                  enabled: bool = True) -> None:
+        super().__init__(window, num_sims)
         self.step, self.advance_at, self.retreat_at = float(step), float(advance_at), float(retreat_at)
         self.enabled = bool(enabled)
         self.fraction = 0.0 if enabled else 1.0
         self.last_advance = False
-        self.buffers = [deque(maxlen=window) for _ in range(num_sims)]
 
     @property
     def done(self) -> bool:
         return self.fraction >= 1.0
 
-    @property
-    def success_rate(self) -> float | None:
-        means = [sum(b) / len(b) for b in self.buffers if b]
-        return sum(means) / len(means) if means else None
-
     def update(self, episodes: Iterable[tuple[int, bool]]) -> float:
         """Record (sim, success) of one iteration's episodes, apply the rule once, return the fraction."""
         if self.done:
             return self.fraction
-        for sim, success in episodes:
-            self.buffers[sim].append(1.0 if success else 0.0)
+        self.record(episodes)
         if not all(self.buffers):  # every sim has finished an episode since the last change
             return self.fraction
         rate = self.success_rate
@@ -99,11 +94,8 @@ class StartCurriculum:
         return self.fraction
 
     def state_dict(self) -> dict:
-        return {"fraction": self.fraction, "last_advance": self.last_advance,
-                "buffers": [list(b) for b in self.buffers]}
+        return {"fraction": self.fraction, "last_advance": self.last_advance, "buffers": self._buffers_state()}
 
     def load_state_dict(self, state: dict) -> None:
+        self._load_buffers(state["buffers"], "start")
         self.fraction, self.last_advance = float(state["fraction"]), bool(state["last_advance"])
-        for b, values in zip(self.buffers, state["buffers"]):
-            b.clear()
-            b.extend(values)
