@@ -1,0 +1,11 @@
+- env=gap
+- reward=clamp
+- agent=ppo_fast
+- adr=tolerance
+- budget=compare
+- budget.frames=20000000
+- seed=0
+- logger=csv
+- progress=false
+- resume=auto
+- fork=outputs/compare_sb3_gap/wbc-s0

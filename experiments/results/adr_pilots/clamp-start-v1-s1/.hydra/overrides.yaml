@@ -1,0 +1,11 @@
+- env=gap
+- reward=clamp
+- agent=ppo_fast
+- adr=tolerance
+- start=reverse
+- budget=compare
+- budget.frames=20000000
+- seed=1
+- logger=csv
+- progress=false
+- resume=auto

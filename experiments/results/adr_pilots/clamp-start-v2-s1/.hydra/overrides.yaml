@@ -1,0 +1,12 @@
+- env=gap
+- reward=clamp
+- agent=ppo_fast
+- adr=tolerance
+- adr.update_every=16
+- start=reverse
+- budget=compare
+- budget.frames=20000000
+- seed=1
+- logger=csv
+- progress=false
+- resume=auto
