@@ -196,38 +196,35 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     # ---------------------------------------------------------------- resume
     frames, iteration, wandb_id = 0, 0, None
     latest = run_dir / "checkpoints" / "latest.pt"
+    state = None
     if cfg.get("resume"):
         source, state = _resume_state(latest, cfg)
         # training stops at the first whole batch at or past budget.frames, so a finished run may hold up to one
         # batch more than the budget; only more than that means the budget was lowered
         if int(state["frames"]) >= total_frames + frames_per_batch:
             raise ValueError(f"resume: {latest} already has {state['frames']} frames > budget.frames={total_frames}")
-        actor_critic.load_state_dict(state["model"])
-        optimizer.load_state_dict(state["optimizer"])
         adr.load_state_dict(state["adr"])
         if starts.enabled:
             starts.load_state_dict(state["start"])
-        if reward_scaler is not None:
-            reward_scaler.load_state_dict(state["reward_scaler"])
-        torch.set_rng_state(state["torch_rng"])
-        frames, iteration, wandb_id = int(state["frames"]), int(state["iteration"]), state.get("wandb_id")
-        log.info("resumed from %s at iteration %d, %d frames", source, iteration, frames)
+        wandb_id = state.get("wandb_id")
     elif cfg.get("fork"):
         # a new run that starts where another one stands (same env, reward and network), with this run's ADR,
         # budget and the rest of its config: e.g. switch the tolerance ADR on once a fixed-tolerance run has learned
         source = fork_checkpoint(cfg["fork"])
         state = load_checkpoint(source, expect=cfg)
+        for name in ("metrics.csv", "episodes.csv"):  # the curves start at frame 0, with the source's part
+            if (source.parent.parent / name).is_file():
+                shutil.copyfile(source.parent.parent / name, run_dir / name)
+    if state is not None:  # the learner's state, from this run's checkpoint or the forked one
         actor_critic.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         if reward_scaler is not None and state.get("reward_scaler") is not None:
             reward_scaler.load_state_dict(state["reward_scaler"])
         torch.set_rng_state(state["torch_rng"])
         frames, iteration = int(state["frames"]), int(state["iteration"])
-        for name in ("metrics.csv", "episodes.csv"):  # the curves start at frame 0, with the source's part
-            if (source.parent.parent / name).is_file():
-                shutil.copyfile(source.parent.parent / name, run_dir / name)
-        log.info("forked from %s at iteration %d, %d frames", source, iteration, frames)
-    continuing = bool(cfg.get("resume") or cfg.get("fork"))
+        log.info("%s %s at iteration %d, %d frames", "resumed from" if cfg.get("resume") else "forked from", source,
+                 iteration, frames)
+    continuing = state is not None
     metrics_csv = MetricsCSV(run_dir / "metrics.csv", resume_iteration=iteration if continuing else None)
     episodes_csv = MetricsCSV(run_dir / "episodes.csv", resume_iteration=frames if continuing else None,
                               key="frame")
