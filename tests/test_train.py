@@ -155,6 +155,11 @@ def test_fork_continues_another_runs_checkpoint_with_a_new_adr(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "wbc.run", *SMOKE, f"fork={tmp_path / 'nowhere'}",
                           f"hydra.run.dir={tmp_path / 'x'}"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "fork=" in bad.stderr
+    # a forked run resumes from its own checkpoint, also where the fork's source is gone (a committed run)
+    src.rename(tmp_path / "gone")
+    subprocess.run([sys.executable, "-m", "wbc.run", f"resume={dst}", "budget.frames=3072"], capture_output=True,
+                   text=True, timeout=300, check=True)
+    assert int(rows(dst)[-1]["frames"]) == 3072
 
 
 def test_start_curriculum_run_records_its_library_and_logs_the_fraction(tmp_path):

@@ -204,7 +204,7 @@ def check(cfg) -> str | None:
             return f"{key}={v} must be a finite number"
     if cfg.seed < 0:
         return f"seed={cfg.seed} must be >= 0"
-    if cfg.fork is not None:
+    if cfg.fork is not None and cfg.resume is None:  # a resumed fork continues its own checkpoint
         from pathlib import Path
 
         ck = Path(cfg.fork) / "checkpoints" / "latest.pt" if Path(cfg.fork).is_dir() else Path(cfg.fork)
