@@ -1,0 +1,13 @@
+- env=gap
+- reward=clamp
+- agent=ppo_fast
+- agent.lr=5e-5
+- adr=tolerance
+- adr.update_every=16
+- budget=compare
+- budget.frames=20000000
+- seed=0
+- logger=csv
+- progress=false
+- resume=auto
+- fork=outputs/compare_sb3_gap/wbc-s0/checkpoints/iter_001370.pt
