@@ -255,7 +255,7 @@ def make_actor_critic(obs_low, obs_high, n_dims: int = 5, n_bins: int = 5, cfg: 
         policy_mlp = _tanh_mlp([low.shape[-1], *mlp_hidden, n_out])
         value_mlp = _tanh_mlp([low.shape[-1], *mlp_hidden, 1])
     if init == "orthogonal":
-        for m in (common_net.modules() if net == "paper" else ()):
+        for m in common_net.modules():  # the paper's trunk (the MLP net's common module is only the normaliser)
             if isinstance(m, (nn.Linear, nn.Conv1d)):
                 nn.init.orthogonal_(m.weight, gain=math.sqrt(2))
                 nn.init.zeros_(m.bias)
