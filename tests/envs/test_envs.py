@@ -148,7 +148,7 @@ def test_full_hold_to_success(reward, make_env):
         else:
             assert term and info["termination"] == "success" and info["is_success"]
             assert t["success"] == 10.0 and t["hold_time"] == 0.0
-    assert u.reward_fn.accumulated_hold == pytest.approx(held)
+    assert u.accumulated_hold == pytest.approx(held)
 
 
 def test_leaving_the_tolerance_refunds_the_hold(make_env):
@@ -161,7 +161,7 @@ def test_leaving_the_tolerance_refunds_the_hold(make_env):
     u.set_tolerance(0.01)
     _, r, term, _, info = env.step(STILL)
     assert info["reward_terms"]["hold_refund"] == pytest.approx(-held)
-    assert not term and u.reward_fn.accumulated_hold == 0.0
+    assert not term and u.accumulated_hold == 0.0
 
 
 def test_clamp_holds_joint_at_limit_for_500_steps(make_env):

@@ -76,3 +76,39 @@ def test_gym_env_reproduces_golden_trajectory(env_id, reward):
             rep.reset_checksum.append(golden.obs_checksums(obs))
     env.close()
     rep.check(g)
+
+
+@pytest.mark.parametrize("env_id,reward", [("wbc/Gap-v0", "clamp"), ("wbc/Corridor-v0", "baseline")])
+def test_batch_reproduces_golden_trajectory_in_any_row(env_id, reward):
+    """The golden sim stepped as row 1 of a 5-sim batch (the broad phase on) beside sims taking random actions:
+    same trajectory, so actions, noise and resets reach the right sim and batching changes nothing."""
+    from wbc.envs.sims import BROAD_PHASE_MIN_SIMS, TERMINATIONS, SimBatch
+
+    g = load(env_id, reward)
+    n, row = max(5, BROAD_PHASE_MIN_SIMS), 1
+    sims = [gym.make(env_id, disable_env_checker=True, **golden.env_kwargs(env_id, reward)).unwrapped
+            for _ in range(n)]
+    batch = SimBatch(sims)
+    rep = Replay(g["term_names"])
+    for i, s in enumerate(sims):
+        o, _ = s.reset(seed=int(g["seed"]) if i == row else 100 + i)
+        if i == row:
+            rep.reset_checksum.append(golden.obs_checksums(o))
+    rng = np.random.default_rng(0)
+    for t, a in enumerate(g["actions"]):
+        if t == golden.STEPS // 2:
+            sims[row].set_tolerance(0.15)
+        actions = rng.integers(0, 5, (n, 5))
+        actions[row] = a
+        obs, r, te, tr, info = batch.step(actions)
+        code = int(info["termination"][row])
+        rep.add(t, obs[row], float(r[row]), bool(te[row]), bool(tr[row]),
+                {"reward_terms": dict(zip(batch.term_names, info["terms"][row])),
+                 "termination": TERMINATIONS[code - 1] if code else "", "is_success": bool(info["success"][row])})
+        for i in np.flatnonzero(te | tr):
+            o, _ = sims[i].reset()
+            if i == row:
+                rep.reset_checksum.append(golden.obs_checksums(o))
+    for s in sims:
+        s.close()
+    rep.check(g)

@@ -96,3 +96,26 @@ def test_bad_params():
         LidarParams(backend="gpu")
     with pytest.raises(ValueError, match="range_min_m"):
         LidarParams(range_min_m=6.0)
+
+
+def test_compiled_kernel_equals_the_numpy_slab_test():
+    """cast_rays (numba, padded per-sim box lists) gives exactly ray_box_distances' numbers, sim by sim."""
+    from wbc.sim.lidar import cast_rays, ray_box_distances
+
+    rng = np.random.default_rng(3)
+    n, rays = 6, 402
+    counts = np.array([0, 1, 3, 7, 12, 25])
+    boxes = np.full((n, counts.max(), 4), 1e6)
+    origins = rng.uniform(-3, 3, (n, rays, 2))
+    ang = rng.uniform(-np.pi, np.pi, (n, rays))
+    dirs = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    dirs[0, :5] = (1.0, 0.0)  # axis-parallel rays (the 1e-300 guard)
+    dirs[1, :5] = (0.0, -1.0)
+    for i, k in enumerate(counts):
+        lo = rng.uniform(-4, 4, (k, 2))
+        boxes[i, :k] = np.hstack([lo, lo + rng.uniform(0.05, 2.0, (k, 2))])
+    got = cast_rays(origins, dirs, boxes, counts, 0.1, 5.0)
+    for i, k in enumerate(counts):
+        want = ray_box_distances(origins[i], dirs[i], boxes[i, :k], 0.1, 5.0)
+        np.testing.assert_array_equal(got[i], want)
+    assert (got < 5.0).sum() > 500  # many rays hit something

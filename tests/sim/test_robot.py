@@ -106,3 +106,35 @@ def test_self_collision_only_with_the_camera_rack(robot):
 def test_bad_params(kw):
     with pytest.raises(ValueError, match=next(iter(kw)).split("_rad")[0]):
         RobotParams(**kw)
+
+
+@pytest.mark.parametrize("scene", ["gap", "corridor"])
+def test_contact_broad_phase_never_misses_a_contact(scene):
+    """Kinematics.may_touch is False only where PyBullet finds no contact: sampled over robot states around a
+    scene's boxes (and folded arm states that touch the rack). It must also prune (else it is useless)."""
+    from wbc.envs.sims import BROAD_PHASE_MARGIN_M
+    from wbc.sim import scenes
+
+    rng = np.random.default_rng(5)
+    world = World()
+    robot = Robot(world, RobotParams())
+    layout = scenes.gap(rng, scenes.GapParams()) if scene == "gap" else scenes.corridor(rng, scenes.CorridorParams())
+    world.set_boxes(layout.boxes)
+    boxes = np.array([(*b.lo, *b.hi) for b in layout.boxes])[None]
+    x0, x1, y0, y1 = layout.grid_bounds
+    contacts = pruned = free = 0
+    for k in range(1500):
+        x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
+        yaw = rng.uniform(-math.pi, math.pi)
+        q1 = rng.uniform(-2.89, 2.89) if k % 3 else rng.choice([-1, 1]) * rng.uniform(1.4, 2.89)
+        q4 = rng.uniform(-2.7, -0.07)
+        robot.reset(x, y, yaw, q1, q4)
+        touching = bool(robot.collisions())
+        may = bool(robot.kin.may_touch(robot.pose[None], robot.q[None], boxes, BROAD_PHASE_MARGIN_M)[0])
+        assert may or not touching, f"missed contact at {(x, y, yaw, q1, q4)}"
+        contacts += touching
+        free += not touching
+        pruned += not may
+    world.close()
+    assert contacts >= 100  # the sample holds many contacts (scene and rack)
+    assert pruned >= 0.2 * free

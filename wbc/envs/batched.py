@@ -1,8 +1,10 @@
 """Several sims stepped as one TorchRL env (batch size [num_sims]) in one process.
 
 TorchRL's per-step bookkeeping is paid once per batch, not once per sim (STACK_NOTES: ~0.3 ms per `GymEnv` step on
-this machine). Each sim is a `wbc` gymnasium env; finished sims are reset through TorchRL's partial-reset mask, so
-the collector keeps the true last observation of every episode in `("next", "observation")` for GAE bootstrapping.
+this machine), and the step itself is one `SimBatch` step over arrays of all sims (wbc.envs.sims). Each sim is a
+`wbc` gymnasium env adopted into that batch (its reset logic and PyBullet world stay its own); finished sims are
+reset through TorchRL's partial-reset mask, so the collector keeps the true last observation of every episode in
+`("next", "observation")` for GAE bootstrapping.
 
 Besides the observation, every step outputs the statistics of the episode a sim just finished (zeros otherwise):
 `episode/return`, `episode/length`, `episode/success`, `episode/termination` (index into TERMINATIONS) and
@@ -22,7 +24,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 import wbc.envs  # noqa: F401  (registers the ids in spawned workers)
-from wbc.envs.wbc_env import TERMINATIONS
+from wbc.envs.sims import SimBatch
 
 
 class BatchedWBCEnv(EnvBase):
@@ -35,8 +37,9 @@ class BatchedWBCEnv(EnvBase):
         super().__init__(batch_size=torch.Size([num_sims]), device="cpu")
         self.sims = [gym.make(env_id, disable_env_checker=True, **dict(env_kwargs or {})).unwrapped
                      for _ in range(num_sims)]
+        self.batch = SimBatch(self.sims)
         first = self.sims[0]
-        self.term_names = list(first.reward_fn.weights)
+        self.term_names = self.batch.term_names
         n, k = num_sims, len(self.term_names)
         obs_space = first.observation_space
         self.observation_spec = Composite(
@@ -59,7 +62,6 @@ class BatchedWBCEnv(EnvBase):
         self._len = np.zeros(n, dtype=np.int64)
         self._terms = np.zeros((n, k))
         self._seeds: list[int | None] = [seed + i if seed is not None else None for i in range(n)]
-        self._term_index = {name: i for i, name in enumerate(self.term_names)}
 
     # ------------------------------------------------------------------ knobs the trainer uses
     def set_tolerance(self, tolerance_m: float) -> None:
@@ -108,27 +110,24 @@ class BatchedWBCEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         n = len(self.sims)
         actions = tensordict.get("action").numpy()
-        reward = np.zeros(n, dtype=np.float32)
-        term = np.zeros(n, dtype=bool)
-        trunc = np.zeros(n, dtype=bool)
+        if actions.dtype.kind not in "iu" or actions.min() < 0 or actions.max() >= self.action_spec.space.n:
+            raise ValueError(f"actions outside the bins 0..{self.action_spec.space.n - 1}")
+        obs, reward, term, trunc, info = self.batch.step(actions)
+        self._obs[:] = obs
+        self._ret += reward
+        self._len += 1
+        self._terms += info["terms"]
+        done_np = term | trunc
         ep_ret, ep_len, ep_succ = np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
         ep_term, ep_terms, ep_tol = np.zeros(n, dtype=np.int64), np.zeros_like(self._terms), np.zeros(n)
-        for i, sim in enumerate(self.sims):
-            obs, r, te, tr, info = sim.step(actions[i])
-            self._obs[i] = obs
-            reward[i], term[i], trunc[i] = r, te, tr
-            self._ret[i] += r
-            self._len[i] += 1
-            for name, v in info["reward_terms"].items():
-                self._terms[i, self._term_index[name]] += v
-            if te or tr:
-                ep_ret[i], ep_len[i], ep_succ[i] = self._ret[i], self._len[i], info["is_success"]
-                ep_term[i] = TERMINATIONS.index(info["termination"])
-                ep_terms[i] = self._terms[i]
-                ep_tol[i] = info["tolerance_m"]
-        done = torch.from_numpy(term | trunc).view(n, 1)
-        return TensorDict({"observation": torch.from_numpy(self._obs.copy()),
-                           "reward": torch.from_numpy(reward).view(n, 1),
+        ep_ret[done_np], ep_len[done_np], ep_succ[done_np] = self._ret[done_np], self._len[done_np], \
+            info["success"][done_np]
+        ep_term[done_np] = info["termination"][done_np] - 1  # index into TERMINATIONS
+        ep_terms[done_np] = self._terms[done_np]
+        ep_tol[done_np] = info["tolerance_m"][done_np]
+        done = torch.from_numpy(done_np).view(n, 1)
+        return TensorDict({"observation": torch.from_numpy(obs),
+                           "reward": torch.from_numpy(reward.astype(np.float32)).view(n, 1),
                            "episode": self._episode_td(ep_ret, ep_len, ep_succ, ep_term, ep_terms, ep_tol),
                            "done": done, "terminated": torch.from_numpy(term).view(n, 1),
                            "truncated": torch.from_numpy(trunc).view(n, 1)}, batch_size=[n])

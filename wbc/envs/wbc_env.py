@@ -3,6 +3,10 @@
 Observation (412 float32, SPEC §2): goal (x, y, yaw) in the EE frame | panda_link0 velocity (vx, vy, w) in the base
 frame | q1, q4 | dq1, dq4 | 201 front ranges | 201 rear ranges. Action: MultiDiscrete([5] * 5) accelerations of base
 x, y, yaw (base frame) and q1, q4 (SPEC §3).
+
+This class is one sim: its configuration, PyBullet world, scene, path and reset logic. The step itself is
+`wbc.envs.sims.SimBatch`'s array code; a standalone env is a batch of one, and `BatchedWBCEnv` adopts many envs into
+one batch.
 """
 
 from __future__ import annotations
@@ -18,15 +22,14 @@ from typing import Any, Mapping
 import gymnasium as gym
 import numpy as np
 
+from wbc.envs.sims import TERMINATIONS, SimBatch
 from wbc.planning.hpf import PATH_PROGRESS, HPFPlanner, Path
 from wbc.rewards.reward_fn import RewardFn, load_preset
-from wbc.rewards.terms import StepContext
 from wbc.sim import scenes
 from wbc.sim.lidar import Lidar, LidarParams
 from wbc.sim.robot import BASE_Z_M, LASER_OFFSETS_M, Robot, RobotParams
 from wbc.sim.world import World
 
-TERMINATIONS = ("success", "collision", "joint_limit", "timeout")
 GOAL_RANGE_M = 20.0  # world.size of the reference: Box bound of the goal position (SPEC §2)
 MAX_SPAWN_TRIES = 150  # per layout, then a new layout (SPEC §5.1)
 MAX_LAYOUTS = 50
@@ -203,8 +206,44 @@ class WBCEnv(gym.Env):
         self.scene: scenes.Scene | None = None
         self._starts = None  # the start library, loaded at the first curriculum start
         self._boxes_in_world: tuple | None = None
+        self._boxes_3d = np.zeros((0, 6))
         self._last_termination: str | None = None
-        self.path: Path | None = None
+        self._batch: SimBatch | None = None
+        self.path = None
+        SimBatch([self])
+
+    def _adopt(self, batch: SimBatch, row: int) -> None:
+        """Keep this sim's per-step state in row `row` of `batch` (SimBatch calls this)."""
+        self.robot.bind(batch.robot_state, row)
+        self._batch, self._row = batch, row
+        batch.tolerance[row] = self.tolerance_m
+        if self.scene is not None:
+            batch.set_scene(row, self.lidar._boxes_2d, self._boxes_3d, self.scene.goal)
+            batch.set_path(row, self.path)
+
+    # per-step state, kept in the batch (settable, for tests and tools that pose a situation by hand)
+    def _batch_field(name: str, kind: type):
+        return property(lambda self: kind(getattr(self._batch, name)[self._row]),
+                        lambda self, v: getattr(self._batch, name).__setitem__(self._row, v))
+
+    hold_count = _batch_field("hold_count", int)
+    steps = _batch_field("steps", int)
+    path_dev = _batch_field("path_dev", float)
+    path_left = _batch_field("path_left", float)
+    path_left_init = _batch_field("path_left_init", float)
+    del _batch_field
+
+    @property
+    def path(self) -> Path | None:
+        return self._path
+
+    @path.setter
+    def path(self, path: Path | None) -> None:
+        self._path = path
+        if path is not None and getattr(self, "_batch", None) is not None:
+            self._batch.set_path(self._row, path)
+
+    accumulated_hold = property(lambda self: float(self._batch.reward_fn.accumulated_hold[self._row]))
 
     # ------------------------------------------------------------------ public knobs
     def _checked_action(self, action) -> np.ndarray:
@@ -233,6 +272,8 @@ class WBCEnv(gym.Env):
                 and math.isfinite(tolerance_m) and tolerance_m > 0):
             raise ValueError(f"tolerance_m: {tolerance_m!r} must be a positive number")
         self.tolerance_m = float(tolerance_m)
+        if getattr(self, "_batch", None) is not None:
+            self._batch.tolerance[self._row] = self.tolerance_m
 
     def _norm_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Box bounds the policy normalises with (SPEC §2): o_n = (o - (high + low) / 2) / (high - low)."""
@@ -267,11 +308,9 @@ class WBCEnv(gym.Env):
                                                                for b in self.scene.planner_boxes()],
                                       (ee[0], ee[1]), self.scene.goal[:2])
         t_hpf = time.perf_counter() - t_hpf
-        self.path_dev, self.path_left = self.path.distances(ee)
-        self.path_left_init = self.path_left
-        self.reward_fn.reset()
-        self.hold_count = 0
-        self.steps = 0
+        b, row = self._batch, self._row
+        dev, left = b.path_distances(ee[None, :2], rows=[row])
+        b.reset_row(row, float(dev[0]), float(left[0]))
         self._last_termination = None
         obs, _ = self._observe(rng, ee)
         timing = {"hpf": t_hpf, "total": time.perf_counter() - t_start}
@@ -289,8 +328,10 @@ class WBCEnv(gym.Env):
             self.world.set_boxes(scene.boxes)
             self.lidar.set_scene(scene.boxes, self.scan_z)
             self._boxes_in_world = scene.boxes
+            self._boxes_3d = np.array([(*b.lo, *b.hi) for b in scene.boxes], dtype=np.float64).reshape(-1, 6)
         g = scene.goal
         self.world.move(self._goal_marker, g[:3])
+        self._batch.set_scene(self._row, self.lidar._boxes_2d, self._boxes_3d, g)
 
     def _start_from_library(self, rng: np.random.Generator) -> None:
         if self._starts is None:
@@ -317,55 +358,27 @@ class WBCEnv(gym.Env):
 
     def step(self, action):
         action = self._checked_action(action)
-        rng = self.np_random
-        joint_limit = self.robot.apply_action(action, rng if self.action_noise else None)
-        collision = bool(self.robot.collisions())
-        ee = self.robot.ee_pose()
-        obs, clean_scan = self._observe(rng, ee)
-        d_goal = math.hypot(self.scene.goal[0] - ee[0], self.scene.goal[1] - ee[1])
-        path_dev, path_left = self.path.distances(ee)
-        self.steps += 1
-
-        in_tol = d_goal <= self.tolerance_m
-        success = in_tol and self.hold_count >= self.hold_steps_needed and not (collision or joint_limit)
-        left = (not in_tol) and self.hold_count > 0
-        self.hold_count = self.hold_count + 1 if in_tol else 0
-        needs_sm = "safety_margin" in self.reward_fn.weights
-        ctx = StepContext(
-            dt_s=self.dt, timeout_s=self.timeout_s, hold_time_s=self.hold_time_s, tolerance_m=self.tolerance_m,
-            goal_dist_m=d_goal, in_tolerance=in_tol, left_tolerance=left,
-            accumulated_hold=self.reward_fn.accumulated_hold, path_dev_prev_m=self.path_dev, path_dev_m=path_dev,
-            path_left_prev_m=self.path_left, path_left_m=path_left, path_left_init_m=self.path_left_init,
-            collision=collision, joint_limit=joint_limit, success=success,
-            safety_dist_m=self.lidar.safety_distance(clean_scan) if needs_sm else math.inf,
-            safety_threshold_m=self.safety_threshold_m,
-            base_speed_mps=math.hypot(self.robot.base_vel[0], self.robot.base_vel[1]),
-            hold_distance_shape=self.hold_shape)
-        reward, terms = self.reward_fn(ctx)
-        self.path_dev, self.path_left = path_dev, path_left
-
-        termination = ("collision" if collision else "joint_limit" if joint_limit else "success" if success
-                       else "timeout" if self.steps >= self.max_steps else "")
-        self._last_termination = termination or None
-        info = {"reward_terms": terms, "termination": termination, "is_success": success, "goal_dist_m": d_goal,
-                "tolerance_m": self.tolerance_m}
-        return obs, reward, termination in ("collision", "joint_limit", "success"), termination == "timeout", info
+        b = self._batch
+        if b.n != 1:
+            raise RuntimeError("this sim belongs to a batch of several: step the batch (BatchedWBCEnv)")
+        obs, reward, terminated, truncated, info = b.step(action[None])
+        code = int(info["termination"][0])
+        info = {"reward_terms": {k: float(info["terms"][0, j]) for j, k in enumerate(b.term_names)},
+                "termination": TERMINATIONS[code - 1] if code else "", "is_success": bool(info["success"][0]),
+                "goal_dist_m": float(info["goal_dist_m"][0]), "tolerance_m": self.tolerance_m}
+        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     # ------------------------------------------------------------------ observation
     def _observe(self, rng: np.random.Generator, ee: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Observation and the noise-free scan, for the EE pose `ee` (x, y, heading)."""
-        clean = self.lidar.ranges(self.robot.laser_poses())
-        scan = self.lidar.add_noise(clean, rng)
-        gx, gy, _, gyaw = self.scene.goal
-        dx, dy = gx - ee[0], gy - ee[1]
-        c, s = math.cos(ee[2]), math.sin(ee[2])
-        goal = np.array([c * dx + s * dy, -s * dx + c * dy, (gyaw - ee[2] + math.pi) % (2 * math.pi) - math.pi])
-        vel = self.robot.link0_velocity()
-        if self.obs_noise:
-            goal *= rng.normal(1.0, self.goal_obs_noise, 3)
-            vel *= rng.normal(1.0, self.vel_obs_noise, 3)
-        obs = np.concatenate([goal, vel, self.robot.q, self.robot.q_vel, scan]).astype(np.float32)
-        return np.clip(obs, self._box_low, self._box_high), clean
+        """Observation and the noise-free scan, for the EE pose `ee` (x, y, heading), drawing the noise from
+        `rng` (the batch's observation code, for this sim's row)."""
+        b, rows = self._batch, [self._row]
+        scan_noise, obs_noise = b.draw_obs_noise(rng)
+        clean = b.scan(rows)
+        obs = b.observe(np.asarray(ee, dtype=np.float64)[None], clean,
+                        None if scan_noise is None else (scan_noise[0][None], scan_noise[1][None]),
+                        None if obs_noise is None else obs_noise[None], rows)
+        return obs[0], clean[0]
 
     # ------------------------------------------------------------------ rendering
     def render(self):
@@ -373,6 +386,7 @@ class WBCEnv(gym.Env):
         inside a tunnel or a shelf."""
         if self.render_mode != "rgb_array":
             return None
+        self.robot.ensure_synced()
         x, y, yaw = self.robot.pose
         gx, gy = self.scene.goal[:2]
         w, h = self.render_size

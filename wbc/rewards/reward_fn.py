@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+import numpy as np
+
 from wbc.confio import deep_update, load_option
 from wbc.rewards.terms import HOLD_TERMS, TERMS, StepContext
 
@@ -33,21 +35,25 @@ def validate_weights(weights: Mapping[str, Any]) -> None:
 
 
 class RewardFn:
-    """Sum of enabled terms; keeps I_h (the weighted hold reward accumulated since the EE entered the tolerance)."""
+    """Sum of enabled terms; keeps I_h (the weighted hold reward accumulated since the EE entered the tolerance), a
+    float for one sim or an [n] array for a batch (`reset(n)`)."""
 
     def __init__(self, weights: Mapping[str, float | None]) -> None:
         validate_weights(weights)
         self.weights = {k: float(v) for k, v in weights.items() if v is not None and v != 0}
-        self.accumulated_hold = 0.0
+        self.accumulated_hold: float | np.ndarray = 0.0
 
-    def reset(self) -> None:
-        self.accumulated_hold = 0.0
+    def reset(self, n: int | None = None) -> None:
+        self.accumulated_hold = 0.0 if n is None else np.zeros(n)
 
     def __call__(self, ctx: StepContext) -> tuple[float, dict[str, float]]:
-        """Reward of one step and its breakdown {term: weighted value} (sums exactly to the reward)."""
+        """Reward of one step and its breakdown {term: weighted value} (sums exactly to the reward); arrays in,
+        arrays out."""
         terms = {k: w * TERMS[k](ctx) for k, w in self.weights.items()}
-        if ctx.left_tolerance:
-            self.accumulated_hold = 0.0
-        else:
-            self.accumulated_hold += sum(terms.get(k, 0.0) for k in HOLD_TERMS)
-        return float(sum(terms.values())), terms
+        hold = sum(terms.get(k, 0.0) for k in HOLD_TERMS)
+        self.accumulated_hold = np.where(ctx.left_tolerance, 0.0, self.accumulated_hold + hold)
+        reward = sum(terms.values())
+        if np.ndim(reward) == 0:
+            self.accumulated_hold = float(self.accumulated_hold)
+            return float(reward), {k: float(v) for k, v in terms.items()}
+        return reward, terms

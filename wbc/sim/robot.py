@@ -75,8 +75,231 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
+def wrap(a: np.ndarray) -> np.ndarray:
+    """Angles into [-pi, pi), elementwise (the same operations as `_wrap`)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+class RobotState:
+    """The kinematic state of `n` robots as arrays, one row per sim: base pose (x, y, yaw), commanded base velocity
+    (vx, vy, w) in the base frame, joints (q1, q4), the internal commanded joint velocity and the realised one."""
+
+    FIELDS = ("pose", "base_vel", "q", "q_vel_cmd", "q_vel")
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.pose = np.zeros((n, 3))
+        self.base_vel = np.zeros((n, 3))
+        self.q = np.zeros((n, 2))
+        self.q_vel_cmd = np.zeros((n, 2))
+        self.q_vel = np.zeros((n, 2))
+
+
+@dataclass(frozen=True)
+class Piece:
+    """A collision shape of the robot bounded by a rectangle in one of its planar frames, with its height range."""
+
+    frame: str  # base | mount (link0, turns with the base) | upper (turns with q1) | fore (turns with q1 and q4)
+    center: tuple[float, float]  # in the frame
+    half: tuple[float, float]
+    z: tuple[float, float]
+    rack_pair: bool = False  # one of the self-collision links that can touch the camera rack
+
+
+class Kinematics:
+    """Everything about the robot that is arithmetic, for `n` sims at once: integrating an action, the planar arm's
+    forward kinematics, sensor poses, and the conservative test that tells whether a contact is possible at all
+    (PyBullet is asked only then)."""
+
+    def __init__(self, p: RobotParams, u1: np.ndarray, u2: np.ndarray, q4_sign: float, heading_offset: float,
+                 pieces: tuple[Piece, ...], rack: Piece) -> None:
+        self.p = p
+        self.u1, self.u2 = np.asarray(u1, dtype=np.float64), np.asarray(u2, dtype=np.float64)
+        self.q4_sign, self.heading_offset = q4_sign, heading_offset
+        bins = np.linspace(-1.0, 1.0, p.n_bins)
+        # velocity increment of each bin: linspace(-tau a_max, +tau a_max, n_bins) (SPEC §3), [5 dims, n_bins]
+        self.dv = np.array([[float(b * a * p.dt_s) for b in bins]
+                            for a in (*p.base_acc_max, p.joint_acc_max_radps2, p.joint_acc_max_radps2)])
+        self.noise_std = np.array([p.base_acc_noise] * 2 + [p.joint_acc_noise] * 2)
+        self.lower, self.upper = np.array(p.joint_lower_rad), np.array(p.joint_upper_rad)
+        self.clip_cmd = p.joint_limit_mode == "clamp" and p.clamp_mode == "clip_cmd"
+        self.pieces, self.rack = pieces, rack
+        frames = ("base", "mount", "upper", "fore")
+        self._piece_frame = np.array([frames.index(pc.frame) for pc in pieces])
+        self._piece_c = np.array([pc.center for pc in pieces])
+        self._piece_h = np.array([pc.half for pc in pieces])
+        self._piece_z = np.array([pc.z for pc in pieces])
+        self._rack_pairs = np.array([pc.rack_pair for pc in pieces])
+
+    # ------------------------------------------------------------------ dynamics
+    def integrate(self, s: RobotState, actions: np.ndarray, noise_z: np.ndarray | None,
+                  rows: slice | np.ndarray = slice(None)) -> np.ndarray:
+        """Integrate one action per sim (bins [n, 5]: base x, y, yaw in the base frame, q1, q4) over one step; with
+        `noise_z` ([n, 4] standard normals) the increments get the multiplicative actuation noise (SPEC §3).
+
+        Returns [n] bools: in `terminate` mode, an actuated joint came within `joint_limit_tol_rad` of a limit.
+        """
+        p = self.p
+        dvx, dvy, dw = self.dv[0][actions[:, 0]], self.dv[1][actions[:, 1]], self.dv[2][actions[:, 2]]
+        dq1, dq4 = self.dv[3][actions[:, 3]], self.dv[4][actions[:, 4]]
+        if noise_z is not None:
+            m = 1.0 + noise_z * self.noise_std
+            dvx, dvy, dw, dq1, dq4 = dvx * m[:, 0], dvy * m[:, 0], dw * m[:, 1], dq1 * m[:, 2], dq4 * m[:, 3]
+        bv, pose = s.base_vel[rows], s.pose[rows]
+        vx, vy = bv[:, 0] + dvx, bv[:, 1] + dvy
+        speed = np.hypot(vx, vy)
+        vmax = p.base_speed_max_mps
+        over = speed > vmax
+        if over.any():
+            vx = np.where(over, vx * vmax / np.where(over, speed, 1.0), vx)
+            vy = np.where(over, vy * vmax / np.where(over, speed, 1.0), vy)
+        wmax = p.base_yaw_rate_max_radps
+        w = np.minimum(np.maximum(bv[:, 2] + dw, -wmax), wmax)
+        x, y, yaw = pose[:, 0], pose[:, 1], pose[:, 2]
+        cy, sy = np.cos(yaw), np.sin(yaw)
+        dt = p.dt_s
+        nx, ny, nyaw = x + (cy * vx - sy * vy) * dt, y + (sy * vx + cy * vy) * dt, wrap(yaw + w * dt)
+        bv[:, 0], bv[:, 1], bv[:, 2] = vx, vy, w  # bv and pose are views of the state's rows
+        pose[:, 0], pose[:, 1], pose[:, 2] = nx, ny, nyaw
+
+        qdmax = p.joint_speed_max_radps
+        q_old = s.q[rows].copy()
+        qd = s.q_vel_cmd[rows].copy()
+        qd[:, 0] += dq1
+        qd[:, 1] += dq4
+        qd = np.minimum(np.maximum(qd, -qdmax), qdmax)
+        lo, hi = self.lower, self.upper
+        if self.clip_cmd:
+            eps = p.clamp_eps_rad
+            # clip the commanded velocity so the joint stops at [lo + eps, hi - eps] (SPEC §4.4)
+            qd = np.minimum(np.maximum(qd, (lo + eps - q_old) / dt), (hi - eps - q_old) / dt)
+            q_new = q_old + qd * dt
+            limit_hit = np.zeros(len(q_old), dtype=bool)
+        else:
+            q_new = np.minimum(np.maximum(q_old + qd * dt, lo), hi)  # the joint stops at its limit; the command winds up
+            if p.joint_limit_mode == "terminate":
+                tol = p.joint_limit_tol_rad
+                limit_hit = ((q_new <= lo + tol) | (q_new >= hi - tol)).any(axis=1)
+            else:
+                limit_hit = np.zeros(len(q_old), dtype=bool)
+        s.q_vel_cmd[rows] = qd
+        s.q[rows] = q_new
+        s.q_vel[rows] = (q_new - q_old) / dt
+        return limit_hit
+
+    # ------------------------------------------------------------------ kinematics
+    def joint1_xy(self, pose: np.ndarray) -> np.ndarray:
+        """World (x, y) of panda_link0 / the joint-1 axis, [n, 2]."""
+        x, y, yaw = pose[:, 0], pose[:, 1], pose[:, 2]
+        cy, sy = np.cos(yaw), np.sin(yaw)
+        mx, my = ARM_MOUNT_M[0], ARM_MOUNT_M[1]
+        out = np.empty((len(pose), 2))
+        out[:, 0], out[:, 1] = x + cy * mx - sy * my, y + sy * mx + cy * my
+        return out
+
+    def ee_poses(self, pose: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """End-effector (x, y, heading) in the world, [n, 3]: p_ee = p_j1 + R(yaw + q1) u1 + R(yaw + q1 + s q4) u2."""
+        j1 = self.joint1_xy(pose)
+        t1 = pose[:, 2] + q[:, 0]
+        t2 = t1 + self.q4_sign * q[:, 1]
+        c1, s1, c2, s2 = np.cos(t1), np.sin(t1), np.cos(t2), np.sin(t2)
+        u1, u2 = self.u1, self.u2
+        out = np.empty((len(pose), 3))
+        out[:, 0] = j1[:, 0] + (c1 * u1[0] - s1 * u1[1]) + (c2 * u2[0] - s2 * u2[1])
+        out[:, 1] = j1[:, 1] + (s1 * u1[0] + c1 * u1[1]) + (s2 * u2[0] + c2 * u2[1])
+        out[:, 2] = wrap(t2 + self.heading_offset)
+        return out
+
+    def laser_poses(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World origins [n, 2 sensors, 2] and headings [n, 2] of the front and rear laser."""
+        x, y, yaw = pose[:, 0], pose[:, 1], pose[:, 2]
+        cy, sy = np.cos(yaw), np.sin(yaw)
+        origins = np.empty((len(pose), len(LASER_OFFSETS_M), 2))
+        headings = np.empty((len(pose), len(LASER_OFFSETS_M)))
+        for k, off in enumerate(LASER_OFFSETS_M):
+            origins[:, k, 0] = x + cy * off[0] - sy * off[1]
+            origins[:, k, 1] = y + sy * off[0] + cy * off[1]
+            headings[:, k] = yaw + (0.0 if k == 0 else math.pi)
+        return origins, headings
+
+    @staticmethod
+    def link0_velocity(base_vel: np.ndarray) -> np.ndarray:
+        """(vx, vy, w) of panda_link0 in the base frame, [n, 3], as the reference measures it (SPEC §9 item 16)."""
+        out = base_vel.copy()
+        out[:, 0] -= base_vel[:, 2] * ARM_MOUNT_M[1]
+        out[:, 1] += base_vel[:, 2] * ARM_MOUNT_M[0]
+        return out
+
+    # ------------------------------------------------------------------ broad phase
+    def _piece_frames(self, pose: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Origins [n, 4, 2] and angles [n, 4] of the frames base, mount, upper, fore."""
+        n = len(pose)
+        j1 = self.joint1_xy(pose)
+        t1 = pose[:, 2] + q[:, 0]
+        c1, s1 = np.cos(t1), np.sin(t1)
+        j4 = j1 + np.stack([c1 * self.u1[0] - s1 * self.u1[1], s1 * self.u1[0] + c1 * self.u1[1]], axis=1)
+        origins = np.empty((n, 4, 2))
+        origins[:, 0], origins[:, 1], origins[:, 2], origins[:, 3] = pose[:, :2], j1, j1, j4
+        angles = np.stack([pose[:, 2], pose[:, 2], t1, t1 + self.q4_sign * q[:, 1]], axis=1)
+        return origins, angles
+
+    def _piece_obbs(self, origins: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Centres [n, P, 2], cos and sin [n, P] of every piece's rectangle."""
+        o, a = origins[:, self._piece_frame], angles[:, self._piece_frame]
+        c, s = np.cos(a), np.sin(a)
+        lx, ly = self._piece_c[:, 0], self._piece_c[:, 1]
+        centre = np.stack([o[..., 0] + c * lx - s * ly, o[..., 1] + s * lx + c * ly], axis=-1)
+        return centre, c, s
+
+    def may_touch(self, pose: np.ndarray, q: np.ndarray, boxes: np.ndarray, margin_m: float) -> np.ndarray:
+        """[n] bools, False only where no piece of the robot comes within `margin_m` of any box (`boxes` [n, M, 6]
+        as xmin, ymin, zmin, xmax, ymax, zmax; padding rows far away) nor of the camera rack: there PyBullet can
+        report no contact, so it need not be asked. A separating-axis test of each piece's rectangle against each
+        box's, with the height ranges compared too; the rectangles contain the links' own AABBs (measured in
+        `collision_pieces`), so the test is conservative by construction (tests/sim/test_robot.py samples it)."""
+        origins, angles = self._piece_frames(pose, q)
+        centre, c, s = self._piece_obbs(origins, angles)
+        touch = _obb_aabb_overlap(centre, c, s, self._piece_h, self._piece_z, boxes, margin_m).any(axis=(1, 2))
+        # self-collision: the rack-pair pieces against the rack, in the base frame
+        rel = angles - angles[:, :1]
+        o_rel = origins - origins[:, :1]
+        cy, sy = np.cos(-angles[:, 0]), np.sin(-angles[:, 0])
+        o_base = np.stack([cy[:, None] * o_rel[..., 0] - sy[:, None] * o_rel[..., 1],
+                           sy[:, None] * o_rel[..., 0] + cy[:, None] * o_rel[..., 1]], axis=-1)
+        sel = self._rack_pairs
+        cen, cc, ss = self._piece_obbs(o_base, rel)
+        r = self.rack
+        rack_box = np.array([[r.center[0] - r.half[0], r.center[1] - r.half[1], r.z[0],
+                              r.center[0] + r.half[0], r.center[1] + r.half[1], r.z[1]]])
+        rack_hit = _obb_aabb_overlap(cen[:, sel], cc[:, sel], ss[:, sel], self._piece_h[sel], self._piece_z[sel],
+                                     np.broadcast_to(rack_box, (len(pose), 1, 6)), margin_m).any(axis=(1, 2))
+        return touch | rack_hit
+
+
+def _obb_aabb_overlap(centre: np.ndarray, c: np.ndarray, s: np.ndarray, half: np.ndarray, z: np.ndarray,
+                      boxes: np.ndarray, margin: float) -> np.ndarray:
+    """[n, P, M]: whether rectangle p (centre [n, P, 2], rotation cos/sin [n, P], half extents [P, 2], heights
+    [P, 2]) and box m ([n, M, 6]) overlap once both are grown by `margin` (separating axes: the box's two, the
+    rectangle's two; and the height ranges)."""
+    bc = (boxes[:, None, :, 0:2] + boxes[:, None, :, 3:5]) / 2  # [n, 1, M, 2]
+    bh = (boxes[:, None, :, 3:5] - boxes[:, None, :, 0:2]) / 2
+    d = centre[:, :, None, :] - bc  # [n, P, M, 2]
+    ac, as_ = np.abs(c)[:, :, None], np.abs(s)[:, :, None]
+    hx, hy = half[None, :, None, 0], half[None, :, None, 1]
+    ext_x = ac * hx + as_ * hy  # the rectangle's extent along world x
+    ext_y = as_ * hx + ac * hy
+    sep = (np.abs(d[..., 0]) > bh[..., 0] + ext_x + margin) | (np.abs(d[..., 1]) > bh[..., 1] + ext_y + margin)
+    du = c[:, :, None] * d[..., 0] + s[:, :, None] * d[..., 1]  # along the rectangle's own axes
+    dv = -s[:, :, None] * d[..., 0] + c[:, :, None] * d[..., 1]
+    sep |= np.abs(du) > hx + ac * bh[..., 0] + as_ * bh[..., 1] + margin
+    sep |= np.abs(dv) > hy + as_ * bh[..., 0] + ac * bh[..., 1] + margin
+    sep |= (z[None, :, None, 0] > boxes[:, None, :, 5] + margin) | (z[None, :, None, 1] < boxes[:, None, :, 2] - margin)
+    return ~sep
+
+
 class Robot:
-    """Base pose (x, y, yaw), commanded velocities and joints (q1, q4); PyBullet bodies mirror that state."""
+    """One sim's robot: its PyBullet bodies and a row of a `RobotState` (its own, or a batch's after `bind`); the
+    arithmetic is `Kinematics`', shared with the batched env."""
 
     def __init__(self, world: World, params: RobotParams) -> None:
         self.world = world
@@ -95,20 +318,19 @@ class Robot:
         self._calibrate_planar_arm()
         self.lower = np.array(params.joint_lower_rad)
         self.upper = np.array(params.joint_upper_rad)
-        # velocity increment of each bin: linspace(-tau a_max, +tau a_max, n_bins) (SPEC §3)
-        bins = np.linspace(-1.0, 1.0, params.n_bins)
-        self._dv_base_x = [float(b * params.base_acc_max[0] * params.dt_s) for b in bins]
-        self._dv_base_y = [float(b * params.base_acc_max[1] * params.dt_s) for b in bins]
-        self._dv_base_w = [float(b * params.base_acc_max[2] * params.dt_s) for b in bins]
-        self._dv_joint_l = [float(b * params.joint_acc_max_radps2 * params.dt_s) for b in bins]
-        self._noise_std = np.array([params.base_acc_noise] * 2 + [params.joint_acc_noise] * 2)
-        self._lower_l, self._upper_l = list(params.joint_lower_rad), list(params.joint_upper_rad)
-        self._clip_cmd = params.joint_limit_mode == "clamp" and params.clamp_mode == "clip_cmd"
-        self.pose = np.zeros(3)
-        self.base_vel = np.zeros(3)  # commanded (vx, vy, w) in the base frame
-        self.q = np.zeros(2)
-        self.q_vel_cmd = np.zeros(2)  # internal commanded joint velocity state
-        self.q_vel = np.zeros(2)  # realised joint velocity of the last step
+        self.kin = Kinematics(params, self.u1, self.u2, self.q4_sign, self.heading_offset,
+                              *self._collision_pieces())
+        self._synced = False
+        self.bind(RobotState(1), 0)
+
+    def bind(self, state: RobotState, row: int) -> None:
+        """Keep this robot's state in row `row` of `state` (copying the current values there)."""
+        old = getattr(self, "state", None)
+        for name in RobotState.FIELDS:
+            if old is not None:
+                getattr(state, name)[row] = getattr(self, name)
+            setattr(self, name, getattr(state, name)[row])  # a view: writes go to the batch's arrays
+        self.state, self.row = state, row
 
     # ------------------------------------------------------------------ construction
     def _calibrate_planar_arm(self) -> None:
@@ -138,6 +360,36 @@ class Robot:
         self.heading_offset = _wrap(head0)
         self.ee_height_m = z + ARM_MOUNT_M[2] + BASE_Z_M
 
+    def _collision_pieces(self) -> tuple[tuple[Piece, ...], Piece]:
+        """Each collision link's PyBullet AABB at base pose 0 and q1 = q4 = 0, as a rectangle in the planar frame it
+        turns with, and the camera rack's. PyBullet's AABBs contain the shapes (with its contact margin), so at any
+        pose the rectangle turned with its frame still contains the link."""
+        w, arm, base = self.world, self.arm_body, self.base_body
+        w.set_pose(base, (0.0, 0.0, BASE_Z_M), 0.0)
+        j1 = np.array(ARM_MOUNT_M[:2])
+        w.set_pose(arm, (j1[0] + self._arm_com[0], j1[1] + self._arm_com[1],
+                         BASE_Z_M + ARM_MOUNT_M[2] + self._arm_com[2]), 0.0)
+        w.set_joint(arm, Q1_INDEX, 0.0)
+        w.set_joint(arm, Q4_INDEX, 0.0)
+        j4 = j1 + self.u1
+
+        def piece(body, link, frame, origin, rack_pair=False):
+            lo, hi = np.array(w.link_aabb(body, link)[:3]), np.array(w.link_aabb(body, link)[3:])
+            c = (lo[:2] + hi[:2]) / 2 - origin
+            return Piece(frame, (float(c[0]), float(c[1])), tuple(float(v) for v in (hi[:2] - lo[:2]) / 2),
+                         (float(lo[2]), float(hi[2])), rack_pair)
+
+        zero = np.zeros(2)
+        pieces = [piece(base, link, "base", zero) for link in (-1, 0, 1)]
+        pieces.append(piece(arm, -1, "mount", j1))
+        for link in range(w.num_links(arm)):
+            if not w.has_collision_shape(arm, link):
+                continue
+            frame, origin = ("upper", j1) if link < Q4_INDEX else ("fore", j4)
+            pieces.append(piece(arm, link, frame, origin, rack_pair=link in RACK_SELF_COLLISION_LINKS))
+        rack = piece(base, 1, "base", zero)
+        return tuple(pieces), rack
+
     # ------------------------------------------------------------------ state
     def reset(self, x: float, y: float, yaw: float, q1: float, q4: float) -> None:
         self.pose[:] = (x, y, yaw)
@@ -152,49 +404,11 @@ class Robot:
 
         Returns True if, in `terminate` mode, an actuated joint came within `joint_limit_tol_rad` of a limit.
         """
-        p = self.p
-        a0, a1, a2, a3, a4 = np.asarray(action).tolist()
-        dvx, dvy, dw = self._dv_base_x[a0], self._dv_base_y[a1], self._dv_base_w[a2]
-        dq1, dq4 = self._dv_joint_l[a3], self._dv_joint_l[a4]
-        if rng is not None:
-            lin, ang, n1, n2 = (1.0 + rng.standard_normal(4) * self._noise_std).tolist()
-            dvx, dvy, dw, dq1, dq4 = dvx * lin, dvy * lin, dw * ang, dq1 * n1, dq4 * n2
-        vx, vy = float(self.base_vel[0]) + dvx, float(self.base_vel[1]) + dvy
-        speed = math.hypot(vx, vy)
-        vmax = p.base_speed_max_mps
-        if speed > vmax:
-            vx, vy = vx * vmax / speed, vy * vmax / speed
-        wmax = p.base_yaw_rate_max_radps
-        w = min(max(float(self.base_vel[2]) + dw, -wmax), wmax)
-        self.base_vel = np.array([vx, vy, w])
-        x, y, yaw = (float(v) for v in self.pose)
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        dt = p.dt_s
-        self.pose = np.array([x + (cy * vx - sy * vy) * dt, y + (sy * vx + cy * vy) * dt, _wrap(yaw + w * dt)])
-
-        qdmax = p.joint_speed_max_radps
-        q_old = self.q
-        qd = [min(max(float(self.q_vel_cmd[0]) + dq1, -qdmax), qdmax),
-              min(max(float(self.q_vel_cmd[1]) + dq4, -qdmax), qdmax)]
-        limit_hit = False
-        q_new = [0.0, 0.0]
-        for i in (0, 1):
-            lo, hi, q = self._lower_l[i], self._upper_l[i], float(q_old[i])
-            if self._clip_cmd:
-                eps = p.clamp_eps_rad
-                # clip the commanded velocity so the joint stops at [lo + eps, hi - eps] (SPEC §4.4)
-                qd[i] = min(max(qd[i], (lo + eps - q) / dt), (hi - eps - q) / dt)
-                q_new[i] = q + qd[i] * dt
-            else:
-                q_new[i] = min(max(q + qd[i] * dt, lo), hi)  # the joint stops at its limit; the command winds up
-                if p.joint_limit_mode == "terminate":
-                    tol = p.joint_limit_tol_rad
-                    limit_hit = limit_hit or q_new[i] <= lo + tol or q_new[i] >= hi - tol
-        self.q_vel_cmd = np.array(qd)
-        self.q = np.array(q_new)
-        self.q_vel = (self.q - q_old) / dt
+        z = rng.standard_normal(4)[None] if rng is not None else None
+        hit = self.kin.integrate(self.state, np.asarray(action, dtype=np.int64).reshape(1, 5), z,
+                                 rows=slice(self.row, self.row + 1))
         self.sync()
-        return limit_hit
+        return bool(hit[0])
 
     def sync(self) -> None:
         """Write the numpy state into the PyBullet bodies."""
@@ -205,6 +419,16 @@ class Robot:
         w.set_pose(self.arm_body, (mx, my, BASE_Z_M + ARM_MOUNT_M[2] + self._arm_com[2]), yaw)
         w.set_joint(self.arm_body, Q1_INDEX, float(self.q[0]))
         w.set_joint(self.arm_body, Q4_INDEX, float(self.q[1]))
+        self._synced = True
+
+    def mark_moved(self) -> None:
+        """The state changed without `sync` (the batched step writes PyBullet poses only where a contact is
+        possible); the next PyBullet query syncs first."""
+        self._synced = False
+
+    def ensure_synced(self) -> None:
+        if not self._synced:
+            self.sync()
 
     # ------------------------------------------------------------------ kinematics
     def to_world(self, local_xy: tuple[float, float]) -> np.ndarray:
@@ -217,37 +441,30 @@ class Robot:
 
     def ee_pose(self, q: np.ndarray | None = None, pose: np.ndarray | None = None) -> np.ndarray:
         """End-effector (x, y, heading) in the world, for the current (or the given) joints and base pose."""
-        q1, q4 = self.q if q is None else q
-        x, y, yaw = self.pose if pose is None else pose
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        j1 = np.array([x + cy * ARM_MOUNT_M[0] - sy * ARM_MOUNT_M[1], y + sy * ARM_MOUNT_M[0] + cy * ARM_MOUNT_M[1]])
-        t1 = yaw + q1
-        t2 = t1 + self.q4_sign * q4
-        c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
-        ee = j1 + (c1 * self.u1[0] - s1 * self.u1[1], s1 * self.u1[0] + c1 * self.u1[1]) \
-            + (c2 * self.u2[0] - s2 * self.u2[1], s2 * self.u2[0] + c2 * self.u2[1])
-        return np.array([ee[0], ee[1], _wrap(t2 + self.heading_offset)])
+        q = self.q if q is None else np.asarray(q, dtype=np.float64)
+        pose = self.pose if pose is None else np.asarray(pose, dtype=np.float64)
+        return self.kin.ee_poses(pose[None], q[None])[0]
 
     def link0_velocity(self) -> np.ndarray:
         """(vx, vy, w) of panda_link0 in the base frame, as the reference measures it (SPEC §9 item 16)."""
-        vx, vy, w = self.base_vel
-        return np.array([vx - w * ARM_MOUNT_M[1], vy + w * ARM_MOUNT_M[0], w])
+        return self.kin.link0_velocity(self.base_vel[None])[0]
 
     def laser_poses(self) -> list[tuple[np.ndarray, float, float]]:
         """World (x, y), heading and height of the front and rear laser."""
-        out = []
-        for k, off in enumerate(LASER_OFFSETS_M):
-            out.append((self.to_world(off[:2]), self.pose[2] + (0.0 if k == 0 else math.pi), BASE_Z_M + off[2]))
-        return out
+        origins, headings = self.kin.laser_poses(self.pose[None])
+        return [(origins[0, k], float(headings[0, k]), BASE_Z_M + off[2]) for k, off in enumerate(LASER_OFFSETS_M)]
 
     def arm_extent(self) -> tuple[float, float, float, float]:
         """World AABB (xmin, xmax, ymin, ymax) of the arm's collision links."""
+        self.ensure_synced()
         boxes = np.array([self.world.link_aabb(self.arm_body, link) for link in PANDA_COLLISION_LINKS])
         return boxes[:, 0].min(), boxes[:, 3].max(), boxes[:, 1].min(), boxes[:, 4].max()
 
     def rack_clearance(self, max_dist_m: float) -> float:
         """Distance between the arm and the camera rack, capped at `max_dist_m`."""
+        self.ensure_synced()
         return self.world.distance(self.arm_body, self.base_body, 1, max_dist_m)
 
     def collisions(self) -> list[tuple[int, int, int, int]]:
+        self.ensure_synced()
         return self.world.contacts((self.base_body, self.arm_body), self.p.collision_margin_m)

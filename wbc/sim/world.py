@@ -141,6 +141,12 @@ class World:
         state = self.client.getLinkState(body, link, computeForwardKinematics=True)
         return np.array(state[4]), np.array(self.client.getMatrixFromQuaternion(state[5])).reshape(3, 3)
 
+    def num_links(self, body: int) -> int:
+        return self.client.getNumJoints(body)
+
+    def has_collision_shape(self, body: int, link: int) -> bool:
+        return len(self.client.getCollisionShapeData(body, link)) > 0
+
     def link_aabb(self, body: int, link: int) -> tuple[float, ...]:
         """(xmin, ymin, zmin, xmax, ymax, zmax) of a link."""
         lo, hi = self.client.getAABB(body, link)

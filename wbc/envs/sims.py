@@ -1,0 +1,253 @@
+"""The step of `n` sims as arrays (issue 9): robot integration, kinematics, LIDAR, observation, reward terms and
+terminations operate on [n] / [n, k] arrays, the way Isaac Lab's terms take the env and return one value per env.
+
+Each sim keeps what is its own: a PyBullet world (scene bodies, the robot's bodies for contact queries and
+rendering), its scene and HPF path, its random generator, and its reset logic (`WBCEnv.reset`). A `SimBatch` holds
+the per-step state of all of them in rows; the gymnasium env `wbc/*-v0` is a batch of one, the TorchRL
+`BatchedWBCEnv` a batch of `num_sims`: one implementation of the step for both.
+
+What is per sim in a step: the random draws (each sim's generator, in the order the per-sim env drew them, so
+trajectories are reproducible one sim at a time), and PyBullet's contact query, asked only for sims where the
+conservative broad phase (`Kinematics.may_touch`) says a contact is possible.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from wbc.rewards.reward_fn import RewardFn
+from wbc.rewards.terms import StepContext
+from wbc.sim.lidar import cast_rays
+from wbc.sim.robot import RobotState, wrap
+
+if TYPE_CHECKING:
+    from wbc.envs.wbc_env import WBCEnv
+    from wbc.planning.hpf import Path
+
+TERMINATIONS = ("success", "collision", "joint_limit", "timeout")
+NO_TERMINATION, SUCCESS, COLLISION, JOINT_LIMIT, TIMEOUT = 0, 1, 2, 3, 4  # codes: 1 + index in TERMINATIONS
+FAR_M = 1.0e6  # padding boxes and path segments sit this far away: never hit, never nearest
+# Contact broad phase: a sim whose pieces stay this far from every box (on top of PyBullet's AABBs and the robot's
+# `collision_margin_m`) cannot be in contact, and PyBullet is not asked.
+BROAD_PHASE_MARGIN_M = 0.02
+BROAD_PHASE_MIN_SIMS = 4
+
+
+def _pad_rows(rows: list[np.ndarray], width: int, fill: np.ndarray) -> np.ndarray:
+    """Stack [k_i, d] arrays into [n, max k_i, d], padding with `fill` rows."""
+    k = max([len(r) for r in rows] + [1])
+    out = np.broadcast_to(fill, (len(rows), k, width)).copy()
+    for i, r in enumerate(rows):
+        out[i, :len(r)] = r
+    return out
+
+
+class SimBatch:
+    """The per-step state of `sims` (all built with the same configuration) and their step, as arrays."""
+
+    def __init__(self, sims: list["WBCEnv"]) -> None:
+        if not sims:
+            raise ValueError("SimBatch: no sims")
+        first = sims[0]
+        for s in sims[1:]:
+            if (s.robot_p, s.lidar_p, s.reward_fn.weights, s.scene_kind, s.timeout_s, s.hold_time_s,
+                    s.hold_shape) != (first.robot_p, first.lidar_p, first.reward_fn.weights, first.scene_kind,
+                                      first.timeout_s, first.hold_time_s, first.hold_shape):
+                raise ValueError("SimBatch: sims must share one configuration")
+        self.sims = sims
+        self.n = n = len(sims)
+        self.kin = first.robot.kin
+        self.lidar = first.lidar
+        self.robot_state = RobotState(n)
+        self.reward_fn = RewardFn(first.reward_fn.weights)
+        self.reward_fn.reset(n)
+        self.term_names = list(self.reward_fn.weights)
+        self.tolerance = np.full(n, first.tolerance_m)
+        self.hold_count = np.zeros(n, dtype=np.int64)
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.path_dev = np.zeros(n)
+        self.path_left = np.zeros(n)
+        self.path_left_init = np.ones(n)
+        self.goal = np.zeros((n, 4))
+        self._scan_boxes: list[np.ndarray] = [np.zeros((0, 4))] * n
+        self._boxes_3d: list[np.ndarray] = [np.zeros((0, 6))] * n
+        self._paths: list[Path | None] = [None] * n
+        self._scan_pad = np.zeros((n, 1, 4))
+        self._scan_counts = np.zeros(n, dtype=np.int64)
+        self._box_pad = np.zeros((n, 1, 6))
+        self._seg = np.zeros((n, 1, 7))
+        self._geodesic = False
+        self._touching = np.ones(n, dtype=bool)  # contacts were queried at the last step (the reset checks them)
+        for i, s in enumerate(sims):
+            s._adopt(self, i)
+        self._box_low, self._box_high = first._box_low, first._box_high
+        self._needs_safety = "safety_margin" in self.reward_fn.weights
+
+    # ------------------------------------------------------------------ per-sim updates (at reset)
+    def set_scene(self, row: int, scan_boxes_2d: np.ndarray, boxes_3d: np.ndarray, goal) -> None:
+        self.goal[row] = goal
+        if scan_boxes_2d is not self._scan_boxes[row]:
+            self._scan_boxes[row] = scan_boxes_2d
+            self._boxes_3d[row] = boxes_3d
+            self._scan_pad = _pad_rows(self._scan_boxes, 4, np.array([FAR_M, FAR_M, FAR_M + 1, FAR_M + 1]))
+            self._scan_counts = np.array([len(b) for b in self._scan_boxes], dtype=np.int64)
+            self._box_pad = _pad_rows(self._boxes_3d, 6, np.array([FAR_M, FAR_M, FAR_M, FAR_M + 1, FAR_M + 1,
+                                                                   FAR_M + 1]))
+
+    def set_path(self, row: int, path: "Path") -> None:
+        """The HPF path's segments of sim `row`, padded into [n, V, 7]: start x, y, direction x, y, 1 / len^2,
+        length, length remaining after the segment."""
+        self._paths[row] = path
+        rows = []
+        for p in self._paths:
+            if p is None:
+                rows.append(np.zeros((0, 7)))
+                continue
+            rows.append(np.stack([p._ax, p._ay, p._sx, p._sy, p._inv_len2, p.seg_len, p.remaining_after], axis=1))
+        self._seg = _pad_rows(rows, 7, np.array([FAR_M, FAR_M, 0.0, 0.0, 1.0, 0.0, 0.0]))
+        self._geodesic = any(p is not None and p.progress_field is not None for p in self._paths)
+
+    def reset_row(self, row: int, path_dev: float, path_left: float) -> None:
+        self.path_dev[row], self.path_left[row] = path_dev, path_left
+        self.path_left_init[row] = path_left
+        self.reward_fn.accumulated_hold[row] = 0.0
+        self.hold_count[row] = 0
+        self.steps[row] = 0
+        self._touching[row] = True
+
+    # ------------------------------------------------------------------ arithmetic shared by step and reset
+    def path_distances(self, ee_xy: np.ndarray, rows=slice(None)) -> tuple[np.ndarray, np.ndarray]:
+        """(d_pd, d_pt) [n] of the EE points [n, 2] to each sim's path (Path.distances, for all sims at once)."""
+        seg = self._seg[rows]
+        ax, ay, sx, sy, inv2, seg_len, rem = (seg[..., j] for j in range(7))
+        dx, dy = ee_xy[:, 0:1] - ax, ee_xy[:, 1:2] - ay
+        t = np.clip((dx * sx + dy * sy) * inv2, 0.0, 1.0)
+        ex, ey = dx - t * sx, dy - t * sy
+        d2 = ex * ex + ey * ey
+        k = np.argmin(d2, axis=1)
+        idx = np.arange(len(k))
+        dev = np.sqrt(d2[idx, k])
+        left = (1.0 - t[idx, k]) * seg_len[idx, k] + rem[idx, k]
+        if self._geodesic:
+            ids = np.arange(self.n)[rows]
+            for j, i in enumerate(ids):
+                field = self._paths[i].progress_field
+                if field is not None:
+                    left[j] = field(float(ee_xy[j, 0]), float(ee_xy[j, 1]))
+        return dev, left
+
+    def scan(self, rows=slice(None)) -> np.ndarray:
+        """Noise-free ranges [n, 2 * n_beams] of all sims' lasers (analytic backend: one batch of slab tests;
+        bullet backend: each sim's PyBullet ray batch)."""
+        pose = self.robot_state.pose[rows]
+        if self.lidar.p.backend == "bullet":
+            ids = np.arange(self.n)[rows]
+            return np.stack([self.sims[i].lidar.ranges(self.sims[i].robot.laser_poses()) for i in ids])
+        origins, headings = self.kin.laser_poses(pose)
+        o, d = self.lidar.beams_batched(origins, headings)
+        p = self.lidar.p
+        return cast_rays(o, d, self._scan_pad[rows], self._scan_counts[rows], p.range_min_m, p.range_max_m)
+
+    def observe(self, ee: np.ndarray, clean: np.ndarray, scan_noise, obs_noise, rows=slice(None)) -> np.ndarray:
+        """Observations [n, 412] float32 (SPEC §2) for EE poses [n, 3] and noise-free scans; `scan_noise` is (z, u)
+        or None, `obs_noise` [n, 6] standard normals or None."""
+        first = self.sims[0]
+        scan = self.lidar.noisy(clean, *scan_noise) if scan_noise is not None else clean.copy()
+        g = self.goal[rows]
+        dx, dy = g[:, 0] - ee[:, 0], g[:, 1] - ee[:, 1]
+        c, s = np.cos(ee[:, 2]), np.sin(ee[:, 2])
+        goal = np.stack([c * dx + s * dy, -s * dx + c * dy, wrap(g[:, 3] - ee[:, 2])], axis=1)
+        st = self.robot_state
+        vel = self.kin.link0_velocity(st.base_vel[rows])
+        if obs_noise is not None:
+            goal *= 1.0 + obs_noise[:, 0:3] * first.goal_obs_noise
+            vel *= 1.0 + obs_noise[:, 3:6] * first.vel_obs_noise
+        obs = np.concatenate([goal, vel, st.q[rows], st.q_vel[rows], scan], axis=1).astype(np.float32)
+        return np.clip(obs, self._box_low, self._box_high)
+
+    def draw_obs_noise(self, rng: np.random.Generator) -> tuple[tuple[np.ndarray, np.ndarray] | None,
+                                                                 np.ndarray | None]:
+        """One sim's observation draws, in the step's order: scan normals, scan uniforms, goal and velocity."""
+        k = 2 * self.lidar.p.n_beams
+        scan = (rng.standard_normal(k), rng.random(k)) if self.lidar.p.noise else None
+        obs = rng.standard_normal(6) if self.sims[0].obs_noise else None
+        return scan, obs
+
+    # ------------------------------------------------------------------ the step
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """One step of every sim. `actions` [n, 5] integer bins. Returns observations [n, 412] float32, rewards
+        [n], terminated [n], truncated [n] and per-sim arrays: `terms` [n, k] (in `term_names` order),
+        `termination` [n] codes (0 none, else 1 + index in TERMINATIONS), `success`, `goal_dist_m`, `tolerance_m`."""
+        n, first, st = self.n, self.sims[0], self.robot_state
+        lidar_noise, obs_noise_on, act_noise = self.lidar.p.noise, first.obs_noise, first.action_noise
+        k = 2 * self.lidar.p.n_beams
+        act_z = np.empty((n, 4)) if act_noise else None
+        scan_z, scan_u = (np.empty((n, k)), np.empty((n, k))) if lidar_noise else (None, None)
+        obs_z = np.empty((n, 6)) if obs_noise_on else None
+        for i, s in enumerate(self.sims):  # each sim's generator: actuation, then what `observe` needs
+            rng = s.np_random
+            if act_noise:
+                act_z[i] = rng.standard_normal(4)
+            scan, obs = self.draw_obs_noise(rng)
+            if lidar_noise:
+                scan_z[i], scan_u[i] = scan
+            if obs_noise_on:
+                obs_z[i] = obs
+
+        joint_limit = self.kin.integrate(st, actions, act_z)
+        # contacts: PyBullet only where the broad phase allows one (and once more on the step after, so that its
+        # contact cache sees the robot leave); elsewhere the bodies are left where they were
+        if n >= BROAD_PHASE_MIN_SIMS:
+            near = self.kin.may_touch(st.pose, st.q, self._box_pad, BROAD_PHASE_MARGIN_M
+                                      + first.robot_p.collision_margin_m)
+        else:  # for a sim or two, asking PyBullet costs less than the broad phase's array calls
+            near = np.ones(n, dtype=bool)
+        query = near | self._touching
+        self._touching = near
+        collision = np.zeros(n, dtype=bool)
+        for i in np.flatnonzero(query):
+            r = self.sims[i].robot
+            r.sync()
+            collision[i] = bool(r.collisions())
+        for i in np.flatnonzero(~query):
+            self.sims[i].robot.mark_moved()
+
+        ee = self.kin.ee_poses(st.pose, st.q)
+        clean = self.scan()
+        obs = self.observe(ee, clean, (scan_z, scan_u) if lidar_noise else None, obs_z)
+        d_goal = np.hypot(self.goal[:, 0] - ee[:, 0], self.goal[:, 1] - ee[:, 1])
+        path_dev, path_left = self.path_distances(ee[:, :2])
+        self.steps += 1
+
+        in_tol = d_goal <= self.tolerance
+        success = in_tol & (self.hold_count >= first.hold_steps_needed) & ~(collision | joint_limit)
+        left = ~in_tol & (self.hold_count > 0)
+        self.hold_count = np.where(in_tol, self.hold_count + 1, 0)
+        safety = (np.min(clean - self.lidar.calibration, axis=1) if self._needs_safety else np.full(n, math.inf))
+        ctx = StepContext(
+            dt_s=first.dt, timeout_s=first.timeout_s, hold_time_s=first.hold_time_s, tolerance_m=self.tolerance,
+            goal_dist_m=d_goal, in_tolerance=in_tol, left_tolerance=left,
+            accumulated_hold=self.reward_fn.accumulated_hold, path_dev_prev_m=self.path_dev, path_dev_m=path_dev,
+            path_left_prev_m=self.path_left, path_left_m=path_left, path_left_init_m=self.path_left_init,
+            collision=collision, joint_limit=joint_limit, success=success, safety_dist_m=safety,
+            safety_threshold_m=first.safety_threshold_m, base_speed_mps=np.hypot(st.base_vel[:, 0], st.base_vel[:, 1]),
+            hold_distance_shape=first.hold_shape)
+        reward, terms = self.reward_fn(ctx)
+        self.path_dev, self.path_left = path_dev, path_left
+
+        code = np.where(collision, COLLISION, np.where(joint_limit, JOINT_LIMIT, np.where(
+            success, SUCCESS, np.where(self.steps >= first.max_steps, TIMEOUT, NO_TERMINATION))))
+        for i in np.flatnonzero(code):
+            self.sims[i]._last_termination = TERMINATIONS[code[i] - 1]
+        for i in np.flatnonzero(code == NO_TERMINATION):
+            self.sims[i]._last_termination = None
+        term_arr = np.empty((n, len(self.term_names)))
+        for j, name in enumerate(self.term_names):
+            term_arr[:, j] = terms[name]
+        terminated = (code == COLLISION) | (code == JOINT_LIMIT) | (code == SUCCESS)
+        info = {"terms": term_arr, "termination": code, "success": success, "goal_dist_m": d_goal,
+                "tolerance_m": self.tolerance.copy()}
+        return obs, np.asarray(reward, dtype=np.float64), terminated, code == TIMEOUT, info
