@@ -44,7 +44,61 @@ def env_setup(env: str, reward: str, tolerance_m: float) -> tuple[str, dict]:
 
 
 # ------------------------------------------------------------------------------------------------ SB3 side
-def run_sb3(run_dir: Path, env: str, reward: str, tolerance_m: float, frames: int, seed: int, n_envs: int) -> None:
+def sim_batch_vec_env(env_id: str, kwargs: dict, n_envs: int):
+    """A Stable-Baselines3 VecEnv over one `SimBatch` (the array step wbc.train's workers use), with SB3's
+    auto-reset semantics (`terminal_observation`, `TimeLimit.truncated`): SB3 on the same batched env as wbc."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from wbc.envs.sims import SimBatch
+
+    class SimBatchVecEnv(VecEnv):
+        def __init__(self) -> None:
+            self.envs = [gym.make(env_id, disable_env_checker=True, **kwargs).unwrapped for _ in range(n_envs)]
+            self.batch = SimBatch(self.envs)
+            super().__init__(n_envs, self.envs[0].observation_space, self.envs[0].action_space)
+            self._actions = None
+
+        def reset(self):
+            obs = np.stack([e.reset(seed=self._seeds[i])[0] for i, e in enumerate(self.envs)])
+            self._reset_seeds()
+            return obs
+
+        def step_async(self, actions) -> None:
+            self._actions = np.asarray(actions, dtype=np.int64)
+
+        def step_wait(self):
+            obs, reward, term, trunc, info = self.batch.step(self._actions)
+            dones = term | trunc
+            infos = [{} for _ in range(self.num_envs)]
+            for i in np.flatnonzero(dones):
+                infos[i] = {"terminal_observation": obs[i].copy(), "TimeLimit.truncated": bool(trunc[i] and not term[i]),
+                            "is_success": bool(info["success"][i])}
+                obs[i], _ = self.envs[i].reset()
+            return obs, reward.astype(np.float32), dones, infos
+
+        def close(self) -> None:
+            for e in self.envs:
+                e.close()
+
+        def get_attr(self, name, indices=None):
+            return [getattr(self.envs[i], name) for i in self._get_indices(indices)]
+
+        def set_attr(self, name, value, indices=None) -> None:
+            for i in self._get_indices(indices):
+                setattr(self.envs[i], name, value)
+
+        def env_method(self, name, *args, indices=None, **kw):
+            return [getattr(self.envs[i], name)(*args, **kw) for i in self._get_indices(indices)]
+
+        def env_is_wrapped(self, wrapper_class, indices=None):
+            return [False for _ in self._get_indices(indices)]
+
+    return SimBatchVecEnv()
+
+
+def run_sb3(run_dir: Path, env: str, reward: str, tolerance_m: float, frames: int, seed: int, n_envs: int,
+            vec: str = "dummy") -> None:
     import gymnasium as gym
     import torch
     from stable_baselines3 import PPO
@@ -57,12 +111,18 @@ def run_sb3(run_dir: Path, env: str, reward: str, tolerance_m: float, frames: in
     env_id, kwargs = env_setup(env, reward, tolerance_m)
     run_dir.mkdir(parents=True, exist_ok=True)
     model_path, norm_path = run_dir / "model.zip", run_dir / "vecnormalize.pkl"
+    setup = run_dir / "sb3_vec.txt"  # which vector env the run started with; a resumed run keeps it
+    if setup.is_file() and setup.read_text().strip() != vec:
+        raise SystemExit(f"error: {run_dir} was started with --sb3-vec {setup.read_text().strip()}, not {vec}")
+    if not model_path.is_file() and not setup.is_file():
+        setup.write_text(vec + "\n")
 
     def make():
         return gym.make(env_id, disable_env_checker=True, **kwargs)
 
     # PPO(seed=...) seeds the vector env: env i resets with seed + i
-    venv = VecMonitor(DummyVecEnv([make] * n_envs), info_keywords=("is_success",))
+    base = DummyVecEnv([make] * n_envs) if vec == "dummy" else sim_batch_vec_env(env_id, kwargs, n_envs)
+    venv = VecMonitor(base, info_keywords=("is_success",))
     resumed = model_path.is_file() and norm_path.is_file()
     if resumed:
         venv = VecNormalize.load(str(norm_path), venv)
@@ -240,6 +300,9 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=3_000_000)
     ap.add_argument("--preset", default="ppo_fast", help="wbc agent option")
     ap.add_argument("--n-envs", type=int, default=16, help="SB3 envs (wbc: budget=compare's 16 sims)")
+    ap.add_argument("--sb3-vec", choices=("dummy", "batched"), default="dummy",
+                    help="SB3's vector env: DummyVecEnv of gym envs (the issue's setup) or one SimBatch (wbc's "
+                         "batched step; a run dir keeps the choice it started with)")
     ap.add_argument("--root", type=Path, default=ROOT, help="run directories")
     ap.add_argument("--report", action="store_true", help="write the JSON and figure from the runs in --root")
     ap.add_argument("--out", type=Path, default=Path("experiments/results/compare_sb3_gap"))
@@ -251,7 +314,7 @@ def main() -> None:
     for seed in args.seeds if args.learner else []:
         run_dir = args.root / f"{args.learner}-s{seed}"
         if args.learner == "sb3":
-            run_sb3(run_dir, args.env, args.reward, args.tolerance, args.frames, seed, args.n_envs)
+            run_sb3(run_dir, args.env, args.reward, args.tolerance, args.frames, seed, args.n_envs, args.sb3_vec)
         else:
             run_wbc(run_dir, args.env, args.reward, args.tolerance, args.frames, seed, args.preset,
                     args.wbc_overrides)

@@ -105,7 +105,7 @@ class AgentCfg:
     obs_clip: float = 10.0
     reward_norm: str = "none"
     reward_clip: float = 10.0
-    precision: str = "fp32"
+    precision: str = "auto"  # auto: bf16 on CUDA and on CPUs with native bf16 matmuls, else fp32
 
 
 @dataclass

@@ -70,8 +70,12 @@ def _load_policy(checkpoint: str, sim):
 
 
 def run_job(job: EvalJob) -> list[EpisodeResult]:
-    """Evaluate `job.seeds` episodes; several envs step together, one policy call per step."""
+    """Evaluate `job.seeds` episodes; several envs step together as one `SimBatch` (sims without an episode left
+    step in place, their outputs unused: each sim's trajectory depends only on its own actions and generator), one
+    policy call per step."""
     import torch
+
+    from wbc.envs.sims import SimBatch
 
     torch.set_num_threads(1)
     torch.manual_seed(job.torch_seed)
@@ -80,6 +84,8 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
     envs = [gym.make(job.env_id, disable_env_checker=True, tolerance_m=job.tolerance_m,
                      render_mode="rgb_array" if render and i == 0 else None, **job.env_kwargs).unwrapped
             for i in range(n_par)]
+    batch = SimBatch(envs)
+    still = np.full(5, (envs[0].robot_p.n_bins - 1) // 2, dtype=np.int64)  # zero acceleration
     ctrls, logits_fn = None, None
     action_rng = np.random.default_rng(job.torch_seed)
     if job.policy == "random":
@@ -123,9 +129,16 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
                 else:
                     acts = torch.distributions.Categorical(logits=logits).sample()
             actions = dict(zip(idx, acts.numpy()))
+        step_actions = np.tile(still, (n_par, 1))
         for i in idx:
-            o, r, te, tr, info = envs[i].step(actions[i])
-            obs[i] = o
+            step_actions[i] = envs[i]._checked_action(actions[i])
+        all_obs, rewards, terminated, truncated, infos = batch.step(step_actions)
+        for i in idx:
+            obs[i] = all_obs[i]
+            r, te, tr = float(rewards[i]), bool(terminated[i]), bool(truncated[i])
+            code = int(infos["termination"][i])
+            info = {"termination": TERMINATIONS[code - 1] if code else "", "is_success": bool(infos["success"][i]),
+                    "goal_dist_m": float(infos["goal_dist_m"][i])}
             a = active[i]
             a["ret"] += r
             a["steps"] += 1
