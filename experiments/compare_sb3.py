@@ -250,7 +250,9 @@ def report(root: Path, out: Path, env: str, frames_budget: int, window: int) -> 
             curve = windows(read_episodes(run_dir), window, frames_budget)
             entries.append({"seed": int(run_dir.name.split("-s")[-1]), **curve,
                             "frames_to_50": frames_to(curve, 0.5), "frames_to_90": frames_to(curve, 0.9),
-                            "fps": run_fps(learner, run_dir)})
+                            "fps": run_fps(learner, run_dir),
+                            **({"vec_env": (run_dir / "sb3_vec.txt").read_text().strip()
+                                if (run_dir / "sb3_vec.txt").is_file() else "dummy"} if learner == "sb3" else {})})
         payload[learner] = entries
     for learner in ("wbc", "sb3"):
         f90 = [e["frames_to_90"] if e["frames_to_90"] is not None else math.inf for e in payload[learner]]

@@ -1,6 +1,6 @@
 hydra:
   run:
-    dir: outputs/compare_sb3_gap/wbc-s1
+    dir: experiments/results/compare_sb3_gap/wbc-s1
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.override_dirname}
@@ -110,7 +110,7 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
-    - hydra.run.dir=outputs/compare_sb3_gap/wbc-s1
+    - hydra.run.dir=experiments/results/compare_sb3_gap/wbc-s1
     - hydra.mode=RUN
     task:
     - env=gap
@@ -124,10 +124,11 @@ hydra:
     - logger=csv
     - progress=false
     - resume=auto
+    - agent.precision=fp32
   job:
     name: run
     chdir: false
-    override_dirname: adr.tolerance_start_m=0.5,adr=fixed,agent=ppo_fast,budget.frames=3000000,budget=compare,env=gap,logger=csv,progress=false,resume=auto,reward=clamp,seed=1
+    override_dirname: adr.tolerance_start_m=0.5,adr=fixed,agent.precision=fp32,agent=ppo_fast,budget.frames=3000000,budget=compare,env=gap,logger=csv,progress=false,resume=auto,reward=clamp,seed=1
     id: ???
     num: ???
     config_name: config
@@ -152,7 +153,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/outputs/compare_sb3_gap/wbc-s1
+    output_dir: /work/main/experiments/results/compare_sb3_gap/wbc-s1
     choices:
       logger: csv
       budget: compare

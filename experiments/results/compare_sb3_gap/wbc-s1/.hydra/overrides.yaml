@@ -9,3 +9,4 @@
 - logger=csv
 - progress=false
 - resume=auto
+- agent.precision=fp32

@@ -1,0 +1,11 @@
+- env=gap
+- reward=clamp
+- agent=ppo_fast
+- adr=fixed
+- adr.tolerance_start_m=0.5
+- budget=compare
+- budget.frames=3000000
+- seed=2
+- logger=csv
+- progress=false
+- resume=auto
