@@ -1,0 +1,16 @@
+- env=gap
+- reward=clamp
+- agent=ppo_fast
+- agent.lr=5e-5
+- agent.entropy_coef=0.0005
+- adr=tolerance
+- adr.update_every=16
+- adr.tolerance_start_m=0.086
+- adr.steps=2
+- budget=compare
+- budget.frames=20000000
+- seed=0
+- logger=csv
+- progress=false
+- resume=auto
+- fork=outputs/adr/clamp-fork-lr5e-5-s0
