@@ -39,10 +39,38 @@ def load_runs(sweep: Path) -> tuple[list[dict], list[str]]:
             missing.append(f"{d.name}: no eval-*.json (unfinished or failed)")
             continue
         runs.append({"dir": d.name, "reward": cfg["reward"]["name"], "agent": cfg.get("agent", {}).get("name", "ppo"),
-                     "seed": cfg["seed"],
+                     "seed": cfg["seed"], "wall_h": _wall_hours(d / "metrics.csv"),
                      "budget": cfg["budget"]["name"], "frames": max(e.get("frames", 0) for e in evals.values()),
                      "target_frames": cfg["budget"]["frames"], "evals": evals})
     return runs, missing
+
+
+def _wall_hours(metrics: Path) -> float | None:
+    """Training wall time of a run: the sum of its iterations' collect + learn seconds (evaluation excluded)."""
+    if not metrics.is_file():
+        return None
+    with open(metrics) as f:
+        rows = list(csv.DictReader(f))
+    try:
+        return sum(float(r["time/collect_s"]) + float(r["time/learn_s"]) for r in rows) / 3600
+    except (KeyError, ValueError):
+        return None
+
+
+def _per_run(runs: list[dict], columns: list[tuple[str, str]], headers: list[str]) -> list[str]:
+    """One line per run: frames, wall time and each cell's success with its 95 % Wilson interval (sampled)."""
+    md = ["", "Per run (sampled actions; 95 % Wilson interval of the success rate in brackets; wall time "
+              "= training iterations only):", "", "| run | seed | frames | wall h | " + " | ".join(headers) + " |",
+          "|---|---|---|---|" + "---|" * len(headers)]
+    for r in sorted(runs, key=lambda r: (r["reward"], r["agent"], r["seed"])):
+        cells = []
+        for env, tol in columns:
+            c = r["evals"].get(env, {}).get("results", {}).get("sampled", {}).get(tol)
+            cells.append("–" if c is None else f"{100 * c['success_rate']:.0f}% [{100 * c['wilson95'][0]:.0f}, "
+                                               f"{100 * c['wilson95'][1]:.0f}]")
+        wall = "–" if r["wall_h"] is None else f"{r['wall_h']:.1f}"
+        md.append(f"| {r['dir']} | {r['seed']} | {r['frames']:,} | {wall} | " + " | ".join(cells) + " |")
+    return md
 
 
 def _cells(kind: str, evals_by_seed: list[dict], mode: str, columns: list[tuple[str, str]]) -> list[list[float]]:
@@ -127,6 +155,8 @@ def build(kind: str, sweep: Path) -> tuple[str, list[dict], dict]:
     md = [f"**{caption}**", "", "| method | " + " | ".join(headers) + " | seeds |",
           "|---|" + "---|" * (len(headers) + 1)]
     md += ["| " + " | ".join(r) + " |" for r in rows_md]
+    if runs:
+        md += _per_run(runs, columns, headers)
     if missing:
         md += ["", "Missing or failed runs:"] + [f"- {m}" for m in missing]
     info = {"budgets": budgets, "frames": frames, "seeds": n_seeds, "missing": missing}
