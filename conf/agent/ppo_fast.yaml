@@ -20,3 +20,6 @@ obs_norm: running         # box (fixed bounds, the reference) | running (mean / 
 obs_clip: 10.0
 reward_norm: running      # none (the reference) | running (divide by the std of the discounted return)
 reward_clip: 10.0
+# fp32: with 64 x 64 MLPs bf16 autocast buys nothing (2,990 vs 2,961 frames/s end to end, benchmarks.md) and
+# `make learn-check` ended 2-3 points lower with it in both seeds tried (0.90 / 0.87 vs 0.92 / 0.90)
+precision: fp32
