@@ -1,0 +1,6 @@
+- +experiment=gap_adr_finetune
+- reward=clamp
+- seed=1
+- logger=csv
+- progress=false
+- fork=outputs/compare_sb3_gap/wbc-s1

@@ -1,0 +1,6 @@
+- +experiment=gap_adr_finetune
+- reward=clamp
+- seed=2
+- logger=csv
+- progress=false
+- fork=outputs/compare_sb3_gap/wbc-s2
