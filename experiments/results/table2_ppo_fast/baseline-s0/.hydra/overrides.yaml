@@ -1,0 +1,6 @@
+- +experiment=gap_adr_finetune
+- reward=baseline
+- seed=0
+- logger=csv
+- progress=false
+- fork=outputs/compare_sb3_gap_baseline/wbc-s0
