@@ -131,8 +131,8 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
             actions = dict(zip(idx, acts.numpy()))
         step_actions = np.tile(still, (n_par, 1))
         for i in idx:
-            step_actions[i] = envs[i]._checked_action(actions[i])
-        all_obs, rewards, terminated, truncated, infos = batch.step(step_actions)
+            step_actions[i] = envs[i]._checked_action(actions[i])  # before the int64 row would cast a float
+        all_obs, rewards, terminated, truncated, infos = batch.step(step_actions, check=False)
         for i in idx:
             obs[i] = all_obs[i]
             r, te, tr = float(rewards[i]), bool(terminated[i]), bool(truncated[i])

@@ -98,9 +98,22 @@ def test_bad_params():
         LidarParams(range_min_m=6.0)
 
 
+def _numpy_slab(origins, dirs, boxes_2d, r_min, r_max):
+    """The slab test written with numpy broadcasting (rays [N, 2] x boxes [M, 4]): the kernel's oracle."""
+    if len(boxes_2d) == 0:
+        return np.full(len(dirs), r_max)
+    inv = 1.0 / np.where(dirs == 0.0, 1e-300, dirs)
+    ox, oy, ix, iy = origins[:, 0:1], origins[:, 1:2], inv[:, 0:1], inv[:, 1:2]
+    ax, bx = (boxes_2d[:, 0] - ox) * ix, (boxes_2d[:, 2] - ox) * ix
+    ay, by = (boxes_2d[:, 1] - oy) * iy, (boxes_2d[:, 3] - oy) * iy
+    tnear = np.maximum(np.maximum(np.minimum(ax, bx), np.minimum(ay, by)), r_min)
+    tfar = np.minimum(np.maximum(ax, bx), np.maximum(ay, by))
+    return np.where((tnear <= tfar) & (tnear <= r_max), tnear, r_max).min(axis=1)
+
+
 def test_compiled_kernel_equals_the_numpy_slab_test():
-    """cast_rays (numba, padded per-sim box lists) gives exactly ray_box_distances' numbers, sim by sim."""
-    from wbc.sim.lidar import cast_rays, ray_box_distances
+    """cast_rays (numba, padded per-sim box lists) gives exactly the numpy slab test's numbers, sim by sim."""
+    from wbc.sim.lidar import cast_rays
 
     rng = np.random.default_rng(3)
     n, rays = 6, 402
@@ -116,6 +129,6 @@ def test_compiled_kernel_equals_the_numpy_slab_test():
         boxes[i, :k] = np.hstack([lo, lo + rng.uniform(0.05, 2.0, (k, 2))])
     got = cast_rays(origins, dirs, boxes, counts, 0.1, 5.0)
     for i, k in enumerate(counts):
-        want = ray_box_distances(origins[i], dirs[i], boxes[i, :k], 0.1, 5.0)
+        want = _numpy_slab(origins[i], dirs[i], boxes[i, :k], 0.1, 5.0)
         np.testing.assert_array_equal(got[i], want)
     assert (got < 5.0).sum() > 500  # many rays hit something

@@ -109,10 +109,7 @@ class BatchedWBCEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         n = len(self.sims)
-        actions = tensordict.get("action").numpy()
-        if actions.dtype.kind not in "iu" or actions.min() < 0 or actions.max() >= self.action_spec.space.n:
-            raise ValueError(f"actions outside the bins 0..{self.action_spec.space.n - 1}")
-        obs, reward, term, trunc, info = self.batch.step(actions)
+        obs, reward, term, trunc, info = self.batch.step(tensordict.get("action").numpy())
         self._obs[:] = obs
         self._ret += reward
         self._len += 1

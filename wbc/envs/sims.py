@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from wbc.planning.hpf import SEGMENT_PAD, Path, polyline_distances
 from wbc.rewards.reward_fn import RewardFn
 from wbc.rewards.terms import StepContext
 from wbc.sim.lidar import cast_rays
@@ -25,24 +26,34 @@ from wbc.sim.robot import RobotState, wrap
 
 if TYPE_CHECKING:
     from wbc.envs.wbc_env import WBCEnv
-    from wbc.planning.hpf import Path
 
 TERMINATIONS = ("success", "collision", "joint_limit", "timeout")
 NO_TERMINATION, SUCCESS, COLLISION, JOINT_LIMIT, TIMEOUT = 0, 1, 2, 3, 4  # codes: 1 + index in TERMINATIONS
-FAR_M = 1.0e6  # padding boxes and path segments sit this far away: never hit, never nearest
+FAR_M = 1.0e6  # padding boxes sit this far away: never hit, never touched
 # Contact broad phase: a sim whose pieces stay this far from every box (on top of PyBullet's AABBs and the robot's
 # `collision_margin_m`) cannot be in contact, and PyBullet is not asked.
 BROAD_PHASE_MARGIN_M = 0.02
 BROAD_PHASE_MIN_SIMS = 4
 
 
-def _pad_rows(rows: list[np.ndarray], width: int, fill: np.ndarray) -> np.ndarray:
-    """Stack [k_i, d] arrays into [n, max k_i, d], padding with `fill` rows."""
-    k = max([len(r) for r in rows] + [1])
-    out = np.broadcast_to(fill, (len(rows), k, width)).copy()
-    for i, r in enumerate(rows):
-        out[i, :len(r)] = r
-    return out
+class _PaddedRows:
+    """Per-sim lists of rows of different lengths as one array [n, K, d] (K the longest so far) plus a count per
+    sim; the rest of a sim's rows hold `fill`. A row is rewritten in place; the array grows when one is longer."""
+
+    def __init__(self, n: int, fill: np.ndarray) -> None:
+        self.fill = np.asarray(fill, dtype=np.float64)
+        self.array = np.broadcast_to(self.fill, (n, 1, len(self.fill))).copy()
+        self.counts = np.zeros(n, dtype=np.int64)
+
+    def set(self, row: int, values: np.ndarray) -> None:
+        k = len(values)
+        if k > self.array.shape[1]:
+            grown = np.broadcast_to(self.fill, (len(self.array), k, len(self.fill))).copy()
+            grown[:, :self.array.shape[1]] = self.array
+            self.array = grown
+        self.array[row] = self.fill
+        self.array[row, :k] = values
+        self.counts[row] = k
 
 
 class SimBatch:
@@ -72,13 +83,10 @@ class SimBatch:
         self.path_left = np.zeros(n)
         self.path_left_init = np.ones(n)
         self.goal = np.zeros((n, 4))
-        self._scan_boxes: list[np.ndarray] = [np.zeros((0, 4))] * n
-        self._boxes_3d: list[np.ndarray] = [np.zeros((0, 6))] * n
+        self._scan_boxes = _PaddedRows(n, [FAR_M, FAR_M, FAR_M + 1, FAR_M + 1])  # the LIDAR's, 2D
+        self._boxes = _PaddedRows(n, [FAR_M, FAR_M, FAR_M, FAR_M + 1, FAR_M + 1, FAR_M + 1])  # all, for contacts
+        self._segments = _PaddedRows(n, SEGMENT_PAD)  # the HPF paths' (Path.segments)
         self._paths: list[Path | None] = [None] * n
-        self._scan_pad = np.zeros((n, 1, 4))
-        self._scan_counts = np.zeros(n, dtype=np.int64)
-        self._box_pad = np.zeros((n, 1, 6))
-        self._seg = np.zeros((n, 1, 7))
         self._geodesic = False
         self._touching = np.ones(n, dtype=bool)  # contacts were queried at the last step (the reset checks them)
         for i, s in enumerate(sims):
@@ -89,25 +97,12 @@ class SimBatch:
     # ------------------------------------------------------------------ per-sim updates (at reset)
     def set_scene(self, row: int, scan_boxes_2d: np.ndarray, boxes_3d: np.ndarray, goal) -> None:
         self.goal[row] = goal
-        if scan_boxes_2d is not self._scan_boxes[row]:
-            self._scan_boxes[row] = scan_boxes_2d
-            self._boxes_3d[row] = boxes_3d
-            self._scan_pad = _pad_rows(self._scan_boxes, 4, np.array([FAR_M, FAR_M, FAR_M + 1, FAR_M + 1]))
-            self._scan_counts = np.array([len(b) for b in self._scan_boxes], dtype=np.int64)
-            self._box_pad = _pad_rows(self._boxes_3d, 6, np.array([FAR_M, FAR_M, FAR_M, FAR_M + 1, FAR_M + 1,
-                                                                   FAR_M + 1]))
+        self._scan_boxes.set(row, scan_boxes_2d)
+        self._boxes.set(row, boxes_3d)
 
-    def set_path(self, row: int, path: "Path") -> None:
-        """The HPF path's segments of sim `row`, padded into [n, V, 7]: start x, y, direction x, y, 1 / len^2,
-        length, length remaining after the segment."""
+    def set_path(self, row: int, path: Path) -> None:
         self._paths[row] = path
-        rows = []
-        for p in self._paths:
-            if p is None:
-                rows.append(np.zeros((0, 7)))
-                continue
-            rows.append(np.stack([p._ax, p._ay, p._sx, p._sy, p._inv_len2, p.seg_len, p.remaining_after], axis=1))
-        self._seg = _pad_rows(rows, 7, np.array([FAR_M, FAR_M, 0.0, 0.0, 1.0, 0.0, 0.0]))
+        self._segments.set(row, path.segments)
         self._geodesic = any(p is not None and p.progress_field is not None for p in self._paths)
 
     def reset_row(self, row: int, path_dev: float, path_left: float) -> None:
@@ -121,16 +116,7 @@ class SimBatch:
     # ------------------------------------------------------------------ arithmetic shared by step and reset
     def path_distances(self, ee_xy: np.ndarray, rows=slice(None)) -> tuple[np.ndarray, np.ndarray]:
         """(d_pd, d_pt) [n] of the EE points [n, 2] to each sim's path (Path.distances, for all sims at once)."""
-        seg = self._seg[rows]
-        ax, ay, sx, sy, inv2, seg_len, rem = (seg[..., j] for j in range(7))
-        dx, dy = ee_xy[:, 0:1] - ax, ee_xy[:, 1:2] - ay
-        t = np.clip((dx * sx + dy * sy) * inv2, 0.0, 1.0)
-        ex, ey = dx - t * sx, dy - t * sy
-        d2 = ex * ex + ey * ey
-        k = np.argmin(d2, axis=1)
-        idx = np.arange(len(k))
-        dev = np.sqrt(d2[idx, k])
-        left = (1.0 - t[idx, k]) * seg_len[idx, k] + rem[idx, k]
+        dev, left = polyline_distances(self._segments.array[rows], ee_xy)
         if self._geodesic:
             ids = np.arange(self.n)[rows]
             for j, i in enumerate(ids):
@@ -149,7 +135,8 @@ class SimBatch:
         origins, headings = self.kin.laser_poses(pose)
         o, d = self.lidar.beams_batched(origins, headings)
         p = self.lidar.p
-        return cast_rays(o, d, self._scan_pad[rows], self._scan_counts[rows], p.range_min_m, p.range_max_m)
+        return cast_rays(o, d, self._scan_boxes.array[rows], self._scan_boxes.counts[rows], p.range_min_m,
+                         p.range_max_m)
 
     def observe(self, ee: np.ndarray, clean: np.ndarray, scan_noise, obs_noise, rows=slice(None)) -> np.ndarray:
         """Observations [n, 412] float32 (SPEC §2) for EE poses [n, 3] and noise-free scans; `scan_noise` is (z, u)
@@ -177,11 +164,18 @@ class SimBatch:
         return scan, obs
 
     # ------------------------------------------------------------------ the step
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
-        """One step of every sim. `actions` [n, 5] integer bins. Returns observations [n, 412] float32, rewards
+    def step(self, actions: np.ndarray, check: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                                     dict]:
+        """One step of every sim. `actions` [n, 5] integer bins (checked unless the caller did, `check=False`). Returns observations [n, 412] float32, rewards
         [n], terminated [n], truncated [n] and per-sim arrays: `terms` [n, k] (in `term_names` order),
         `termination` [n] codes (0 none, else 1 + index in TERMINATIONS), `success`, `goal_dist_m`, `tolerance_m`."""
         n, first, st = self.n, self.sims[0], self.robot_state
+        if check:
+            bins = first.robot_p.n_bins
+            if not (actions.dtype.kind in "iu" and actions.shape == (n, 5) and actions.min() >= 0
+                    and actions.max() < bins):
+                raise ValueError(f"actions: need integer bins 0..{bins - 1} of shape ({n}, 5), got {actions.dtype} "
+                                 f"{actions.shape} in [{actions.min()}, {actions.max()}]")
         lidar_noise, obs_noise_on, act_noise = self.lidar.p.noise, first.obs_noise, first.action_noise
         k = 2 * self.lidar.p.n_beams
         act_z = np.empty((n, 4)) if act_noise else None
@@ -201,7 +195,7 @@ class SimBatch:
         # contacts: PyBullet only where the broad phase allows one (and once more on the step after, so that its
         # contact cache sees the robot leave); elsewhere the bodies are left where they were
         if n >= BROAD_PHASE_MIN_SIMS:
-            near = self.kin.may_touch(st.pose, st.q, self._box_pad, BROAD_PHASE_MARGIN_M
+            near = self.kin.may_touch(st.pose, st.q, self._boxes.array, BROAD_PHASE_MARGIN_M
                                       + first.robot_p.collision_margin_m)
         else:  # for a sim or two, asking PyBullet costs less than the broad phase's array calls
             near = np.ones(n, dtype=bool)

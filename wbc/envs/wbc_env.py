@@ -361,7 +361,7 @@ class WBCEnv(gym.Env):
         b = self._batch
         if b.n != 1:
             raise RuntimeError("this sim belongs to a batch of several: step the batch (BatchedWBCEnv)")
-        obs, reward, terminated, truncated, info = b.step(action[None])
+        obs, reward, terminated, truncated, info = b.step(action[None], check=False)
         code = int(info["termination"][0])
         info = {"reward_terms": {k: float(info["terms"][0, j]) for j, k in enumerate(b.term_names)},
                 "termination": TERMINATIONS[code - 1] if code else "", "is_success": bool(info["success"][0]),

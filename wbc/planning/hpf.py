@@ -252,6 +252,23 @@ class GeodesicField:
         return min(d + math.hypot(x - cx, y - cy) for d, cx, cy in cand)
 
 
+# Padding row of `Path.segments` for a batch of paths of different lengths: far away, never the nearest segment.
+SEGMENT_PAD = np.array([1.0e6, 1.0e6, 0.0, 0.0, 1.0, 0.0, 0.0])
+
+
+def polyline_distances(segments: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(d_pd, d_pt) [n] of points xy [n, 2] to n polylines given as `Path.segments` rows [n, V, 7] (padded with
+    `SEGMENT_PAD`): distance to the nearest segment, and the path length left from the projection on it."""
+    ax, ay, sx, sy, inv2, seg_len, rem = (segments[..., j] for j in range(7))
+    dx, dy = xy[:, 0:1] - ax, xy[:, 1:2] - ay
+    t = np.clip((dx * sx + dy * sy) * inv2, 0.0, 1.0)
+    ex, ey = dx - t * sx, dy - t * sy
+    d2 = ex * ex + ey * ey
+    k = np.argmin(d2, axis=1)
+    idx = np.arange(len(k))
+    return np.sqrt(d2[idx, k]), (1.0 - t[idx, k]) * seg_len[idx, k] + rem[idx, k]
+
+
 class Path:
     """A polyline with point-to-path distance d_pd and remaining length d_pt (SPEC §5.2 step 6).
 
@@ -264,24 +281,21 @@ class Path:
             vertices = np.vstack([vertices, vertices])
         self.vertices = np.asarray(vertices, dtype=np.float64)
         a, seg = self.vertices[:-1], np.diff(self.vertices, axis=0)
-        self._ax, self._ay, self._sx, self._sy = a[:, 0].copy(), a[:, 1].copy(), seg[:, 0].copy(), seg[:, 1].copy()
-        self.seg_len = np.hypot(self._sx, self._sy)
-        self._inv_len2 = 1.0 / np.maximum(self.seg_len ** 2, 1e-12)
-        self.remaining_after = np.concatenate([np.cumsum(self.seg_len[::-1])[::-1][1:], [0.0]])
+        self.seg_len = np.hypot(seg[:, 0], seg[:, 1])
+        remaining_after = np.concatenate([np.cumsum(self.seg_len[::-1])[::-1][1:], [0.0]])
         self.length = float(self.seg_len.sum())
+        # per segment: start x, y, direction x, y, 1 / length^2, length, length remaining after it
+        self.segments = np.column_stack([a[:, 0], a[:, 1], seg[:, 0], seg[:, 1],
+                                         1.0 / np.maximum(self.seg_len ** 2, 1e-12), self.seg_len, remaining_after])
 
     def distances(self, xy: np.ndarray) -> tuple[float, float]:
         """(d_pd, d_pt) for a point (x, y): distance to the nearest segment, and the path length left from the
         projection on it."""
         x, y = float(xy[0]), float(xy[1])
-        dx, dy = x - self._ax, y - self._ay
-        t = np.clip((dx * self._sx + dy * self._sy) * self._inv_len2, 0.0, 1.0)
-        ex, ey = dx - t * self._sx, dy - t * self._sy
-        d2 = ex * ex + ey * ey
-        k = int(np.argmin(d2))
+        dev, left = polyline_distances(self.segments[None], np.array([[x, y]]))
         if self.progress_field is not None:
-            return math.sqrt(float(d2[k])), self.progress_field(x, y)
-        return math.sqrt(float(d2[k])), float((1.0 - t[k]) * self.seg_len[k] + self.remaining_after[k])
+            return float(dev[0]), self.progress_field(x, y)
+        return float(dev[0]), float(left[0])
 
 
 @dataclass

@@ -47,28 +47,6 @@ class LidarParams:
             raise ValueError("lidar.noise_std_m must be >= 0 and lidar.dropout_prob in [0, 1]")
 
 
-def ray_box_distances(origins: np.ndarray, dirs: np.ndarray, boxes_2d: np.ndarray, r_min: float,
-                      r_max: float) -> np.ndarray:
-    """Distance along each ray (origin [..., N, 2], unit direction [..., N, 2]) to the first box hit within
-    [r_min, r_max], by the slab method, all rays against all boxes in one batch of array operations.
-
-    `boxes_2d` is [..., M, 4] as (xmin, ymin, xmax, ymax) (leading dimensions: one set of boxes per sim). A ray whose
-    start point lies inside a box reads r_min. Returns [..., N] distances, r_max where nothing is hit.
-    """
-    if boxes_2d.shape[-2] == 0:
-        return np.full(dirs.shape[:-1], r_max)
-    inv = 1.0 / np.where(dirs == 0.0, 1e-300, dirs)
-    ox, oy, ix, iy = origins[..., 0:1], origins[..., 1:2], inv[..., 0:1], inv[..., 1:2]
-    b = boxes_2d[..., None, :, :]
-    ax = (b[..., 0] - ox) * ix
-    bx = (b[..., 2] - ox) * ix
-    ay = (b[..., 1] - oy) * iy
-    by = (b[..., 3] - oy) * iy
-    tnear = np.maximum(np.maximum(np.minimum(ax, bx), np.minimum(ay, by)), r_min)
-    tfar = np.minimum(np.maximum(ax, bx), np.maximum(ay, by))
-    return np.where((tnear <= tfar) & (tnear <= r_max), tnear, r_max).min(axis=-1)
-
-
 @numba.njit(cache=True, nogil=True)
 def _cast_kernel(origins, dirs, boxes, counts, r_min, r_max, out):  # pragma: no cover - compiled
     n, rays = dirs.shape[0], dirs.shape[1]
@@ -93,14 +71,23 @@ def _cast_kernel(origins, dirs, boxes, counts, r_min, r_max, out):  # pragma: no
 
 def cast_rays(origins: np.ndarray, dirs: np.ndarray, boxes_2d: np.ndarray, counts: np.ndarray, r_min: float,
               r_max: float) -> np.ndarray:
-    """`ray_box_distances` for n sims at once, compiled: rays [n, N, 2] against each sim's first `counts[i]` boxes
-    of `boxes_2d` [n, M, 4]. The same slab arithmetic in the same order, so the same numbers; one pass over the
-    rays without the [n, N, M] temporaries numpy needs (40x faster on Corridor-env's ~25 boxes)."""
+    """Distance along each ray (origins [n, N, 2], unit directions [n, N, 2]) of sim i to the first of its first
+    `counts[i]` boxes (`boxes_2d` [n, M, 4] as xmin, ymin, xmax, ymax) hit within [r_min, r_max], by the slab
+    method; [n, N], r_max where nothing is hit, r_min for a ray starting inside a box. Compiled: one pass over the
+    rays without the [n, N, M] temporaries a numpy version needs (40x slower on Corridor-env's ~25 boxes;
+    tests/sim/test_lidar.py keeps that version as the kernel's oracle)."""
     out = np.empty(dirs.shape[:2])
     _cast_kernel(np.ascontiguousarray(origins, dtype=np.float64), np.ascontiguousarray(dirs, dtype=np.float64),
                  np.ascontiguousarray(boxes_2d, dtype=np.float64), np.ascontiguousarray(counts, dtype=np.int64),
                  float(r_min), float(r_max), out)
     return out
+
+
+def ray_box_distances(origins: np.ndarray, dirs: np.ndarray, boxes_2d: np.ndarray, r_min: float,
+                      r_max: float) -> np.ndarray:
+    """`cast_rays` for one sim: rays [N, 2] against boxes [M, 4]; [N] distances."""
+    boxes = np.asarray(boxes_2d, dtype=np.float64).reshape(-1, 4)
+    return cast_rays(origins[None], dirs[None], boxes[None], np.array([len(boxes)]), r_min, r_max)[0]
 
 
 class Lidar:
@@ -142,15 +129,7 @@ class Lidar:
         p = self.p
         origins, dirs = self.beams(sensors)
         if p.backend == "analytic":
-            boxes = self._boxes_2d
-            if len(boxes):
-                # only boxes within reach of a sensor can be hit
-                c = (origins[0] + origins[-1]) / 2
-                reach = p.range_max_m + 0.5 * float(np.hypot(*(origins[0] - origins[-1])))
-                dx = np.maximum(np.maximum(boxes[:, 0] - c[0], c[0] - boxes[:, 2]), 0.0)
-                dy = np.maximum(np.maximum(boxes[:, 1] - c[1], c[1] - boxes[:, 3]), 0.0)
-                boxes = boxes[dx * dx + dy * dy <= reach * reach]
-            return ray_box_distances(origins, dirs, boxes, p.range_min_m, p.range_max_m)
+            return ray_box_distances(origins, dirs, self._boxes_2d, p.range_min_m, p.range_max_m)
         z = sensors[0][2]
         o3 = np.hstack([origins, np.full((len(origins), 1), z)])
         d3 = np.hstack([dirs, np.zeros((len(dirs), 1))])

@@ -130,6 +130,9 @@ class Kinematics:
         self._piece_h = np.array([pc.half for pc in pieces])
         self._piece_z = np.array([pc.z for pc in pieces])
         self._rack_pairs = np.array([pc.rack_pair for pc in pieces])
+        r = rack
+        self._rack_box = np.array([r.center[0] - r.half[0], r.center[1] - r.half[1], r.z[0],
+                                   r.center[0] + r.half[0], r.center[1] + r.half[1], r.z[1]])  # in the base frame
 
     # ------------------------------------------------------------------ dynamics
     def integrate(self, s: RobotState, actions: np.ndarray, noise_z: np.ndarray | None,
@@ -260,19 +263,12 @@ class Kinematics:
         origins, angles = self._piece_frames(pose, q)
         centre, c, s = self._piece_obbs(origins, angles)
         touch = _obb_aabb_overlap(centre, c, s, self._piece_h, self._piece_z, boxes, margin_m).any(axis=(1, 2))
-        # self-collision: the rack-pair pieces against the rack, in the base frame
-        rel = angles - angles[:, :1]
-        o_rel = origins - origins[:, :1]
-        cy, sy = np.cos(-angles[:, 0]), np.sin(-angles[:, 0])
-        o_base = np.stack([cy[:, None] * o_rel[..., 0] - sy[:, None] * o_rel[..., 1],
-                           sy[:, None] * o_rel[..., 0] + cy[:, None] * o_rel[..., 1]], axis=-1)
+        # self-collision: the rack-pair pieces against the rack, in the base frame (the world at base pose zero)
+        origins, angles = self._piece_frames(np.zeros_like(pose), q)
+        centre, c, s = self._piece_obbs(origins, angles)
         sel = self._rack_pairs
-        cen, cc, ss = self._piece_obbs(o_base, rel)
-        r = self.rack
-        rack_box = np.array([[r.center[0] - r.half[0], r.center[1] - r.half[1], r.z[0],
-                              r.center[0] + r.half[0], r.center[1] + r.half[1], r.z[1]]])
-        rack_hit = _obb_aabb_overlap(cen[:, sel], cc[:, sel], ss[:, sel], self._piece_h[sel], self._piece_z[sel],
-                                     np.broadcast_to(rack_box, (len(pose), 1, 6)), margin_m).any(axis=(1, 2))
+        rack_hit = _obb_aabb_overlap(centre[:, sel], c[:, sel], s[:, sel], self._piece_h[sel], self._piece_z[sel],
+                                     np.broadcast_to(self._rack_box, (len(pose), 1, 6)), margin_m).any(axis=(1, 2))
         return touch | rack_hit
 
 
@@ -437,7 +433,7 @@ class Robot:
         return np.array([x + cy * local_xy[0] - sy * local_xy[1], y + sy * local_xy[0] + cy * local_xy[1]])
 
     def link0_xy(self) -> np.ndarray:
-        return self.to_world(ARM_MOUNT_M[:2])
+        return self.kin.joint1_xy(self.pose[None])[0]
 
     def ee_pose(self, q: np.ndarray | None = None, pose: np.ndarray | None = None) -> np.ndarray:
         """End-effector (x, y, heading) in the world, for the current (or the given) joints and base pose."""
