@@ -52,7 +52,7 @@ RESULTS ?= experiments/results
 # How each budget's sweep uses the machine: on 2 cores two jobs of 1 x 16 sims side by side (joblib) train ~1.6x
 # more frames per hour than one job of 2 x 8 at a time (experiments/results/README.md); paper: set a launcher.
 SWEEP_ARGS_smoke =
-SWEEP_ARGS_laptop = hydra/launcher=joblib hydra.launcher.n_jobs=2 budget.num_workers=1 budget.sims_per_worker=16
+SWEEP_ARGS_laptop = hydra/launcher=joblib hydra.launcher.n_jobs=2 budget.num_workers=1 budget.sims_per_worker=16 budget.learner_threads=1
 SWEEP_ARGS_paper =
 SWEEP_ARGS ?= $(SWEEP_ARGS_$(budget))
 SWEEP1 = multirun/table1_corridor/$(budget)

@@ -225,15 +225,17 @@ def frames_to(curve: dict, level: float) -> int | None:
 
 
 def run_fps(learner: str, run_dir: Path) -> float | None:
-    """Training frames per second of a run: wbc from metrics.csv (sum of collect + learn time), SB3 from the
+    """Training frames per second of a run: wbc from metrics.csv (sum of collect, learn and logging time), SB3 from the
     episode log's wall clock."""
     if learner == "wbc":
+        from wbc.runlog import iteration_seconds
+
         path = run_dir / "metrics.csv"
         if not path.is_file():
             return None
         with open(path) as f:
             rows = list(csv.DictReader(f))
-        secs = sum(float(r["time/collect_s"]) + float(r["time/learn_s"]) for r in rows)
+        secs = sum(iteration_seconds(r) for r in rows)
         return int(rows[-1]["frames"]) / secs if secs else None
     with open(run_dir / "episodes.csv") as f:
         rows = list(csv.DictReader(f))

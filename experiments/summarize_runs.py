@@ -20,6 +20,8 @@ from pathlib import Path
 
 import yaml
 
+from wbc.runlog import ITERATION_TIME_COLUMNS
+
 TERMINATIONS = ("success", "collision", "joint_limit", "timeout")
 
 
@@ -53,7 +55,7 @@ def summarize(run_dir: Path) -> dict:
     windows = [rows[i:i + 20] for i in range(0, len(rows), 20)]
     best_progress = max((p for w in windows if (p := _weighted(w, "reward/path_progress")) is not None),
                         default=None)
-    wall = sum((_f(r.get("time/collect_s")) or 0.0) + (_f(r.get("time/learn_s")) or 0.0) for r in rows)
+    wall = sum(sum(_f(r.get(k)) or 0.0 for k in ITERATION_TIME_COLUMNS) for r in rows)
     return {
         "run": run_dir.name, "overrides": overrides, "frames": int(_f(rows[-1]["frames"])),
         "iterations": len(rows), "train_wall_s": round(wall, 1),

@@ -21,6 +21,7 @@ from pathlib import Path
 import yaml
 
 from wbc.paper import PAPER, PAPER_BUDGET
+from wbc.runlog import iteration_seconds
 
 
 def load_runs(sweep: Path) -> tuple[list[dict], list[str]]:
@@ -52,7 +53,7 @@ def _wall_hours(metrics: Path) -> float | None:
     with open(metrics) as f:
         rows = list(csv.DictReader(f))
     try:
-        return sum(float(r["time/collect_s"]) + float(r["time/learn_s"]) for r in rows) / 3600
+        return sum(iteration_seconds(r) for r in rows) / 3600
     except (KeyError, ValueError):
         return None
 

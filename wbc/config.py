@@ -118,6 +118,7 @@ class BudgetCfg:
     epochs: Optional[int] = None
     minibatches: Optional[int] = None
     eval_episodes: int = 100
+    learner_threads: Optional[int] = None  # intra-op threads during the PPO update; null: torch_threads
 
 
 @dataclass
@@ -227,7 +228,7 @@ def check(cfg) -> str | None:
     for key in ("agent.entropy_coef", "agent.critic_coef", "reward.clamp_eps_rad", "checkpoint_keep"):
         if _get(cfg, key) < 0:
             return f"{key}={_get(cfg, key)} must be >= 0"
-    for key in ("budget.epochs", "budget.minibatches"):
+    for key in ("budget.epochs", "budget.minibatches", "budget.learner_threads"):
         v = _get(cfg, key)
         if v is not None and v < 1:
             return f"{key}={v} must be >= 1 or null"

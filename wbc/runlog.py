@@ -152,6 +152,18 @@ def _fmt(v: Any) -> Any:
     return v
 
 
+ITERATION_TIME_COLUMNS = ("time/collect_s", "time/learn_s", "time/other_s")
+
+
+def iteration_seconds(row: Mapping[str, Any]) -> float:
+    """Wall seconds of one metrics.csv row: collecting, learning and the previous iteration's logging and
+    checkpointing (`time/other_s`, absent from runs written before it existed; empty cells count 0). Raises
+    KeyError / ValueError for a row without collect and learn times."""
+    secs = float(row["time/collect_s"]) + float(row["time/learn_s"])
+    other = row.get("time/other_s")
+    return secs + (float(other) if other not in (None, "") else 0.0)
+
+
 def read_metrics(path: Path) -> list[dict[str, float]]:
     """metrics.csv as a list of rows of floats (empty cells are NaN)."""
     with open(path, newline="") as f:

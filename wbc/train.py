@@ -168,7 +168,9 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     total_frames = budget["frames"]
     minibatch_size = frames_per_batch // minibatches
     device = pick_device(cfg["device"])
-    torch.set_num_threads(cfg.get("torch_threads", 1))
+    collect_threads = cfg.get("torch_threads", 1)
+    learn_threads = budget.get("learner_threads") or collect_threads  # a synchronous update has the machine
+    torch.set_num_threads(collect_threads)
     torch.manual_seed(cfg["seed"])
 
     # ---------------------------------------------------------------- model, loss, optimiser, curriculum
@@ -259,10 +261,12 @@ def _train(cfg: dict, run_dir: Path) -> dict:
                dynamic_ncols=True)
     row: dict = {}
     t_collect = time.perf_counter()
+    other_s = 0.0  # the previous iteration's logging and checkpointing (measured after its row was written)
     try:
         for batch in collector:
             collect_s = time.perf_counter() - t_collect
             t_learn = time.perf_counter()
+            torch.set_num_threads(learn_threads)
             iteration += 1
             frames += batch.numel()
             # ------------------------------------------------------ learn
@@ -298,7 +302,9 @@ def _train(cfg: dict, run_dir: Path) -> dict:
             if policy is not actor:
                 TensorDict.from_module(actor).data.to("cpu").to_module(policy)
             collector.update_policy_weights_()
-            learn_s = time.perf_counter() - t_learn
+            torch.set_num_threads(collect_threads)
+            t_learned = time.perf_counter()
+            learn_s = t_learned - t_learn
             # ------------------------------------------------------ curriculum
             episode_stats, outcomes = _episode_metrics(batch.cpu(), term_names)
             tol_used, start_used = adr.tolerance, starts.fraction
@@ -313,8 +319,9 @@ def _train(cfg: dict, run_dir: Path) -> dict:
             row = {"iteration": iteration, "frames": frames, "adr/tolerance": tol_used,
                    "adr/next_tolerance": adr.tolerance, "adr/success_rate": adr.success_rate, "lr": lr,
                    "start/fraction": start_used, "start/success_rate": starts.success_rate,
-                   "time/fps": batch.numel() / (collect_s + learn_s), "time/collect_fps": batch.numel() / collect_s,
-                   "time/collect_s": collect_s, "time/learn_s": learn_s,
+                   "time/fps": batch.numel() / (collect_s + learn_s + other_s),
+                   "time/collect_fps": batch.numel() / collect_s,
+                   "time/collect_s": collect_s, "time/learn_s": learn_s, "time/other_s": other_s,
                    **{f"loss/{k}" if k.startswith("loss") else f"train/{k}": v / n_updates for k, v in sums.items()},
                    "train/success_rate": None, "train/episode_return": None, "train/episode_length": None,
                    "train/episode_tolerance": None, "train/episodes": 0,
@@ -347,6 +354,7 @@ def _train(cfg: dict, run_dir: Path) -> dict:
             if frames >= total_frames:
                 break
             t_collect = time.perf_counter()
+            other_s = t_collect - t_learned
     finally:
         bar.close()
         collector.shutdown()

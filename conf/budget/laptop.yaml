@@ -16,3 +16,7 @@ steps_per_sim: 128
 epochs: 4
 minibatches: 4
 eval_episodes: 50          # per tolerance and env in the after-training evaluation
+# The collector's two workers wait while a synchronous PPO update runs, so the learner takes both cores (measured
+# 2026-12-15, Gap-env, paper network, bf16, machine otherwise idle: learn 0.85 -> 0.74 s per batch, 1,570 -> 1,736
+# frames/s end to end). Set 1 when two runs share the machine (`make table1|table2` runs two jobs side by side).
+learner_threads: 2

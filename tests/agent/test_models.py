@@ -102,3 +102,25 @@ def test_ppo_steps_move_the_collectors_policy_towards_advantaged_actions(ac):
     assert 0.1 < before < 0.3  # about uniform over 5 bins at initialisation
     # the clipped surrogate lets the ratio of an A > 0 sample grow to about 1 + clip (0.2) on a fixed batch
     assert 1.15 * before < after < 1.6 * before, (before, after)
+
+
+def test_scan_block_channels_last_layout_is_the_reference_arithmetic():
+    """`ScanBlock.forward` (1 x k conv2d on channels-last tensors, activation after the pool) against the Conv1d
+    stack it is built from: fp32 outputs and every parameter's gradient agree to float rounding; under bf16
+    autocast the outputs stay within bf16 rounding of each other."""
+    from wbc.agent.models import NetConfig, ScanBlock
+
+    torch.manual_seed(0)
+    block = ScanBlock(NetConfig())
+    scan = torch.randn(64, 201)
+    ref, fast = block.forward_1d(scan), block(scan)
+    torch.testing.assert_close(fast, ref, rtol=1e-5, atol=1e-6)
+    g_ref = torch.autograd.grad(ref.square().sum(), list(block.parameters()))
+    g_fast = torch.autograd.grad(fast.square().sum(), list(block.parameters()))
+    for a, b in zip(g_fast, g_ref):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+        ref16, fast16 = block.forward_1d(scan).float(), block(scan).float()
+    assert (fast16 - ref16).abs().max() <= 0.02 * ref.abs().max()
+    # a batch of one (the gym env's policy) and an odd batch go through the same reshape
+    torch.testing.assert_close(block(scan[:1]), ref[:1], rtol=1e-5, atol=1e-6)

@@ -22,6 +22,7 @@ import torch
 from tensordict.nn import TensorDictModule
 from torch import distributions as D
 from torch import nn
+from torch.nn import functional as F
 from torchrl.modules import ActorValueOperator, ProbabilisticActor, ValueOperator
 
 from wbc.agent.running import merge_moments
@@ -71,6 +72,35 @@ class ScanBlock(nn.Module):
         self.out_dim = cfg.scan_dense[-1]
 
     def forward(self, scan: torch.Tensor) -> torch.Tensor:
+        """scan [N, 201] -> [N, out_dim], with the reference's parameters and arithmetic, laid out for speed
+        (experiments/bench/scan_block.py measures both against `forward_1d`):
+
+        - each Conv1d / MaxPool1d runs as a 1 x k conv2d / max_pool2d on a channels-last [N, C, 1, L] tensor:
+          oneDNN's channels-last kernels for 2-8 channels beat its 1-D ones over forward + backward;
+        - a LeakyReLU followed by a MaxPool runs after the pool, on a third of the elements: the activation is
+          strictly increasing, so max(f(x)) = f(max(x)) and the gradient goes to the same element."""
+        h = scan.reshape(-1, 1, 1, scan.shape[-1])
+        mods = list(self.conv)
+        i = 0
+        while i < len(mods):
+            m = mods[i]
+            if isinstance(m, nn.Conv1d):
+                h = F.conv2d(h, m.weight.unsqueeze(2).contiguous(memory_format=torch.channels_last), m.bias)
+            elif isinstance(m, nn.LeakyReLU) and i + 1 < len(mods) and isinstance(mods[i + 1], nn.MaxPool1d):
+                p = mods[i + 1]
+                h = m(F.max_pool2d(h, (1, p.kernel_size), (1, p.stride)))
+                i += 1
+            elif isinstance(m, nn.MaxPool1d):
+                h = F.max_pool2d(h, (1, m.kernel_size), (1, m.stride))
+            elif isinstance(m, nn.Flatten):
+                h = h.flatten(1)  # (C, L) order, as the 1-D stack flattens
+            else:
+                h = m(h)
+            i += 1
+        return self.dense(h)
+
+    def forward_1d(self, scan: torch.Tensor) -> torch.Tensor:
+        """The same block through its Conv1d modules as written (the reference the 2-D path is tested against)."""
         return self.dense(self.conv(scan.unsqueeze(-2)))
 
 
