@@ -13,7 +13,7 @@ imported only here.
 SB3's settings are the ones that learned Gap-env on this machine (issue 12): 16 envs in a DummyVecEnv under
 VecMonitor + VecNormalize(gamma=0.99), MlpPolicy (64 x 64 tanh, separate policy and value nets, orthogonal init),
 n_steps 128, batch 512, 10 epochs, gamma 0.99, lambda 0.95, the paper's entropy coefficient, lr 2.5e-4.
-Both learners build their envs from the same `conf/env` and `conf/reward` options (wbc.train.env_kwargs).
+Both learners build their envs from the same `conf/env` and `conf/reward` options (wbc.train.env_cfg).
 """
 
 from __future__ import annotations
@@ -33,18 +33,18 @@ ROOT = Path("outputs/compare_sb3_gap")
 SB3_CHECKPOINT_FRAMES = 100_000  # SB3 model + normalisation statistics saved this often (resume point)
 
 
-def env_setup(env: str, reward: str, tolerance_m: float) -> tuple[str, dict]:
-    """(gymnasium id, kwargs) exactly as wbc.train builds one sim for `env=<env> reward=<reward> adr=fixed`."""
+def env_setup(env: str, reward: str, tolerance_m: float):
+    """(gymnasium id, WBCEnvCfg) exactly as wbc.train builds one sim for `env=<env> reward=<reward> adr=fixed`."""
     from wbc.confio import load_option
-    from wbc.train import env_kwargs
+    from wbc.train import env_cfg
 
-    env_cfg = load_option("env", env)
-    cfg = {"env": env_cfg, "reward": load_option("reward", reward), "adr": {"tolerance_start_m": tolerance_m}}
-    return env_cfg["id"], env_kwargs(cfg)
+    group = load_option("env", env)
+    cfg = {"env": group, "reward": load_option("reward", reward), "adr": {"tolerance_start_m": tolerance_m}}
+    return group["id"], env_cfg(cfg)
 
 
 # ------------------------------------------------------------------------------------------------ SB3 side
-def sim_batch_vec_env(env_id: str, kwargs: dict, n_envs: int):
+def sim_batch_vec_env(env_id: str, cfg, n_envs: int):
     """A Stable-Baselines3 VecEnv over one `SimBatch` (the array step wbc.train's workers use), with SB3's
     auto-reset semantics (`terminal_observation`, `TimeLimit.truncated`): SB3 on the same batched env as wbc."""
     import gymnasium as gym
@@ -54,7 +54,7 @@ def sim_batch_vec_env(env_id: str, kwargs: dict, n_envs: int):
 
     class SimBatchVecEnv(VecEnv):
         def __init__(self) -> None:
-            self.envs = [gym.make(env_id, disable_env_checker=True, **kwargs).unwrapped for _ in range(n_envs)]
+            self.envs = [gym.make(env_id, disable_env_checker=True, cfg=cfg).unwrapped for _ in range(n_envs)]
             self.batch = SimBatch(self.envs)
             super().__init__(n_envs, self.envs[0].observation_space, self.envs[0].action_space)
             self._actions = None
@@ -108,7 +108,7 @@ def run_sb3(run_dir: Path, env: str, reward: str, tolerance_m: float, frames: in
     import wbc  # noqa: F401  (registers the ids)
 
     torch.set_num_threads(1)
-    env_id, kwargs = env_setup(env, reward, tolerance_m)
+    env_id, cfg = env_setup(env, reward, tolerance_m)
     run_dir.mkdir(parents=True, exist_ok=True)
     model_path, norm_path = run_dir / "model.zip", run_dir / "vecnormalize.pkl"
     setup = run_dir / "sb3_vec.txt"  # which vector env the run started with; a resumed run keeps it
@@ -118,10 +118,10 @@ def run_sb3(run_dir: Path, env: str, reward: str, tolerance_m: float, frames: in
         setup.write_text(vec + "\n")
 
     def make():
-        return gym.make(env_id, disable_env_checker=True, **kwargs)
+        return gym.make(env_id, disable_env_checker=True, cfg=cfg)
 
     # PPO(seed=...) seeds the vector env: env i resets with seed + i
-    base = DummyVecEnv([make] * n_envs) if vec == "dummy" else sim_batch_vec_env(env_id, kwargs, n_envs)
+    base = DummyVecEnv([make] * n_envs) if vec == "dummy" else sim_batch_vec_env(env_id, cfg, n_envs)
     venv = VecMonitor(base, info_keywords=("is_success",))
     resumed = model_path.is_file() and norm_path.is_file()
     if resumed:

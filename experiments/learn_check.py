@@ -91,7 +91,7 @@ def main() -> int:
     cfg = compose(args.overrides)
     import torch.multiprocessing as mp
 
-    from wbc.evaluation import evaluate, eval_env_kwargs
+    from wbc.evaluation import evaluate, eval_env_cfg
     from wbc.train import train
 
     mp.set_start_method("spawn", force=True)
@@ -99,7 +99,7 @@ def main() -> int:
         sabotage(args.sabotage)
     t0 = time.perf_counter()
     tol = cfg["adr"]["tolerance_start_m"]
-    rand = evaluate(cfg["env"]["id"], eval_env_kwargs(cfg["env"], cfg["reward"]), [tol], args.random_episodes,
+    rand = evaluate(cfg["env"]["id"], eval_env_cfg(cfg["env"], cfg["reward"]), [tol], args.random_episodes,
                     seed=cfg["evaluation"]["seed"], policies=["random"], checkpoint=None, workers=1)
     random_rate = rand["random"][f"{tol:g}"]["success_rate"]
     with tempfile.TemporaryDirectory() as tmp:

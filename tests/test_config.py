@@ -62,11 +62,29 @@ def test_schema_rejects_typos_and_types():
                                                                          "adr.tolerance_start_m"),
                                           ("budget.steps_per_sim=0", "budget.steps_per_sim"),
                                           ("adr.tolerance_end_m=0.9", "adr.tolerance_end_m"),
-                                          ("agent.gamma=1.5", "agent.gamma"),
-                                          ("reward.path_progress=nearest", "reward.path_progress")])
+                                          ("agent.gamma=1.5", "agent.gamma")])
 def test_value_checks_name_the_key(override, key):
     msg = schema.check(make([override]))
     assert msg is not None and msg.startswith(key) and "\n" not in msg
+
+
+@pytest.mark.parametrize("override,key", [("reward.path_progress=nearest", "reward.path_progress"),
+                                          ("reward.hold_time_s=-1", "reward.hold_time_s"),
+                                          ("reward.clamp_eps_rad=-0.1", "reward.clamp_eps_rad"),
+                                          ("reward.joint_limit_mode=soft", "reward.joint_limit_mode"),
+                                          ("env.prob_proceed=1.5", "env.prob_proceed"),
+                                          ("env.lidar.backend=laser", "env.lidar.backend"),
+                                          ("+env.scene.tunnel_width_m=[0.3,0.2]", "env.scene.tunnel_width_m")])
+def test_env_and_reward_values_are_checked_once_by_the_typed_env_config(override, key):
+    """The env and reward groups' values are checked where the sims' WBCEnvCfg is built (not by schema.check),
+    and the one-line message names the config key."""
+    from wbc.train import env_cfg
+
+    plain = OmegaConf.to_container(make([override]), resolve=True)
+    assert schema.check(make([override])) is None
+    with pytest.raises(ValueError) as e:
+        env_cfg(plain)
+    assert str(e.value).startswith(key) and "\n" not in str(e.value), str(e.value)
 
 
 def test_cli_bad_value_fails_fast_without_traceback(tmp_path):

@@ -7,7 +7,7 @@ import torch
 
 from wbc.agent.models import actor_critic_for
 from wbc.confio import load_option
-from wbc.evaluation import evaluate, eval_env_kwargs, wilson_interval, write_eval
+from wbc.evaluation import eval_env_cfg, evaluate, wilson_interval, write_eval
 
 
 def test_wilson_interval_known_values():
@@ -18,7 +18,7 @@ def test_wilson_interval_known_values():
 
 
 def test_scripted_evaluation_summary():
-    kw = eval_env_kwargs(load_option("env", "gap"), load_option("reward", "clamp"))
+    kw = eval_env_cfg(load_option("env", "gap"), load_option("reward", "clamp"))
     res = evaluate("wbc/Gap-v0", kw, [0.05], episodes=2, seed=0, policies=["scripted"], checkpoint=None, workers=1)
     s = res["scripted"]["0.05"]
     assert s["episodes"] == 2 and sum(s["terminations"].values()) == 2

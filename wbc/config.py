@@ -14,6 +14,9 @@ from typing import Any, Dict, List, Optional
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
+from wbc.envs.config import RewardCfg as EnvRewardCfg
+from wbc.envs.config import hydra_schema
+
 
 @dataclass
 class LidarCfg:
@@ -41,17 +44,9 @@ class EnvCfg:
     paper: PaperBudgetCfg = field(default_factory=PaperBudgetCfg)
 
 
-@dataclass
-class RewardCfg:
-    name: str = MISSING
-    joint_limit_mode: str = "clamp"
-    clamp_mode: str = "clip_cmd"
-    clamp_eps_rad: float = 0.01
-    hold_time_s: float = 1.0
-    hold_distance_shape: str = "linear"
-    safety_threshold_m: float = 0.3
-    path_progress: str = "polyline"
-    weights: Dict[str, Optional[float]] = field(default_factory=dict)
+# the reward group's node: the fields of the sims' frozen RewardCfg (wbc.envs.config), mutable for Hydra's merges;
+# its values are checked when WBCEnvCfg is built (once, in wbc.run before training starts)
+RewardCfg = hydra_schema(EnvRewardCfg, "RewardCfg", name=MISSING)
 
 
 @dataclass
@@ -214,18 +209,18 @@ def check(cfg) -> str | None:
     for key in ("agent.lr", "agent.lr_end", "agent.clip_epsilon", "agent.gae_lambda", "agent.adam_eps",
                 "agent.max_grad_norm", "agent.epochs", "agent.minibatches", "agent.obs_clip", "agent.reward_clip", "budget.frames", "budget.num_workers",
                 "budget.sims_per_worker", "budget.steps_per_sim", "adr.tolerance_start_m", "adr.tolerance_end_m",
-                "adr.steps", "adr.window", "adr.update_every", "start.episodes", "start.tolerance_m", "start.step", "start.window", "env.timeout_s", "checkpoint_every", "reward.hold_time_s", "torch_threads", "budget.eval_episodes",
+                "adr.steps", "adr.window", "adr.update_every", "start.episodes", "start.tolerance_m", "start.step", "start.window", "checkpoint_every", "torch_threads", "budget.eval_episodes",
                 "evaluation.workers"):
         if (msg := _positive(cfg, key)) is not None:
             return msg
     if cfg.start.retreat_at >= cfg.start.advance_at or not 0 <= cfg.start.retreat_at or cfg.start.advance_at > 1:
         return f"start: need 0 <= start.retreat_at ({cfg.start.retreat_at}) < start.advance_at ({cfg.start.advance_at}) <= 1"
-    for key in ("agent.gamma", "agent.gae_lambda", "env.prob_new_layout", "env.prob_proceed", "adr.shrink_at",
+    for key in ("agent.gamma", "agent.gae_lambda", "adr.shrink_at",
                 "adr.grow_at", "agent.lr_hold_fraction", "agent.lr_decay_end_fraction"):
         v = _get(cfg, key)
         if not 0.0 <= v <= 1.0:
             return f"{key}={v} must be in [0, 1]"
-    for key in ("agent.entropy_coef", "agent.critic_coef", "reward.clamp_eps_rad", "checkpoint_keep"):
+    for key in ("agent.entropy_coef", "agent.critic_coef", "checkpoint_keep"):
         if _get(cfg, key) < 0:
             return f"{key}={_get(cfg, key)} must be >= 0"
     for key in ("budget.epochs", "budget.minibatches", "budget.learner_threads"):
@@ -254,12 +249,6 @@ def check(cfg) -> str | None:
 
         if not torch.cuda.is_available():
             return "device=cuda but this machine has no CUDA device (use device=auto or device=cpu)"
-    from wbc.planning.hpf import PATH_PROGRESS
-
-    for key, choices in (("env.lidar.backend", ("analytic", "bullet")), ("reward.path_progress", PATH_PROGRESS),
-                         ("reward.hold_distance_shape", ("linear", "quadratic"))):
-        if _get(cfg, key) not in choices:
-            return f"{key}={_get(cfg, key)!r} not in ({', '.join(choices)})"
     from wbc.confio import options
 
     for name in cfg.evaluation.envs:

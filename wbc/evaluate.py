@@ -66,12 +66,10 @@ def main(cfg: DictConfig) -> dict:
         env_cfg = eval_env_cfg
         reward_cfg = load_option("reward", "clamp")
         run = None
-    from wbc.envs.registration import ENV_IDS
-    from wbc.envs.wbc_env import WBCEnv
-    from wbc.evaluation import eval_env_kwargs, write_eval
+    from wbc.evaluation import eval_env_cfg, write_eval
 
     try:
-        WBCEnv.check_kwargs(**{**ENV_IDS[env_cfg["id"]], **eval_env_kwargs(env_cfg, reward_cfg)})
+        eval_env_cfg(env_cfg, reward_cfg)  # the sims' typed config, checked before any episode runs
     except (ValueError, KeyError) as e:
         _fail(str(e))
     if cfg.out is not None:

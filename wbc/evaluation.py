@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 import scipy.stats
 
+from wbc.envs.config import WBCEnvCfg, as_env_cfg
 from wbc.envs.wbc_env import TERMINATIONS
 
 
@@ -45,7 +46,7 @@ class EvalJob:
     """One worker's share: these episode seeds at this tolerance with this policy."""
 
     env_id: str
-    env_kwargs: dict
+    env_cfg: WBCEnvCfg | dict  # a config, or keywords on top of the id's defaults (wbc.envs.config.as_env_cfg)
     tolerance_m: float
     seeds: list[int]
     policy: str  # sampled | greedy | scripted | random
@@ -81,8 +82,9 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
     torch.manual_seed(job.torch_seed)
     n_par = max(1, min(job.parallel_envs, len(job.seeds)))
     render = job.video_dir is not None and job.video_episodes > 0
-    envs = [gym.make(job.env_id, disable_env_checker=True, tolerance_m=job.tolerance_m,
-                     render_mode="rgb_array" if render and i == 0 else None, **job.env_kwargs).unwrapped
+    cfg = as_env_cfg(job.env_id, job.env_cfg).replace(tolerance_m=job.tolerance_m)
+    envs = [gym.make(job.env_id, disable_env_checker=True,
+                     cfg=cfg.replace(render_mode="rgb_array") if render and i == 0 else cfg).unwrapped
             for i in range(n_par)]
     batch = SimBatch(envs)
     still = np.full(5, (envs[0].robot_p.n_bins - 1) // 2, dtype=np.int64)  # zero acceleration
@@ -186,11 +188,12 @@ def summarise(results: list[EpisodeResult], dt_s: float) -> dict[str, Any]:
             "mean_return": float(np.mean([r.ret for r in results])) if n else None}
 
 
-def _jobs(env_id: str, env_kwargs: dict, tolerance_m: float, seeds: list[int], policy: str, checkpoint: str | None,
+def _jobs(env_id: str, env_cfg: WBCEnvCfg | dict, tolerance_m: float, seeds: list[int], policy: str,
+          checkpoint: str | None,
           workers: int, video_dir: str | None = None, video_episodes: int = 0,
           record_states: bool = False) -> list[EvalJob]:
     shares = [seeds[w::workers] for w in range(workers) if seeds[w::workers]]
-    return [EvalJob(env_id, env_kwargs, float(tolerance_m), share, policy, checkpoint, torch_seed=seeds[0] + 7919 * w,
+    return [EvalJob(env_id, env_cfg, float(tolerance_m), share, policy, checkpoint, torch_seed=seeds[0] + 7919 * w,
                     video_dir=video_dir if w == 0 else None, video_episodes=video_episodes if w == 0 else 0,
                     record_states=record_states) for w, share in enumerate(shares)]
 
@@ -202,14 +205,15 @@ def _run(jobs: list[EvalJob], workers: int) -> list[list[EpisodeResult]]:
     return [run_job(j) for j in jobs]
 
 
-def rollouts(env_id: str, env_kwargs: dict, tolerance_m: float, seeds: list[int], policy: str,
+def rollouts(env_id: str, env_cfg: WBCEnvCfg | dict, tolerance_m: float, seeds: list[int], policy: str,
              checkpoint: str | None, workers: int, record_states: bool = False) -> list[EpisodeResult]:
     """Episodes at these reset seeds, split over `workers` processes, in seed order."""
-    jobs = _jobs(env_id, env_kwargs, tolerance_m, seeds, policy, checkpoint, workers, record_states=record_states)
+    jobs = _jobs(env_id, env_cfg, tolerance_m, seeds, policy, checkpoint, workers, record_states=record_states)
     return sorted((r for out in _run(jobs, workers) for r in out), key=lambda r: r.seed)
 
 
-def evaluate(env_id: str, env_kwargs: dict, tolerances: list[float], episodes: int, seed: int, policies: list[str],
+def evaluate(env_id: str, env_cfg: WBCEnvCfg | dict, tolerances: list[float], episodes: int, seed: int,
+             policies: list[str],
              checkpoint: str | None, workers: int, dt_s: float = 0.04, video_dir: str | None = None,
              video_episodes: int = 0) -> dict:
     """{policy: {tolerance: summary}} over `episodes` fresh episodes per tolerance (seeds seed .. seed+episodes-1);
@@ -218,7 +222,7 @@ def evaluate(env_id: str, env_kwargs: dict, tolerances: list[float], episodes: i
     jobs, keys = [], []
     for policy in policies:
         for tol in map(float, tolerances):
-            share = _jobs(env_id, env_kwargs, tol, seeds, policy, checkpoint, workers, video_dir, video_episodes)
+            share = _jobs(env_id, env_cfg, tol, seeds, policy, checkpoint, workers, video_dir, video_episodes)
             jobs += share
             keys += [(policy, tol)] * len(share)
     grouped: dict[tuple[str, float], list[EpisodeResult]] = {}
@@ -228,11 +232,10 @@ def evaluate(env_id: str, env_kwargs: dict, tolerances: list[float], episodes: i
                      for tol in map(float, tolerances)} for policy in policies}
 
 
-def eval_env_kwargs(env_cfg: dict, reward_cfg: dict) -> dict:
-    """Env kwargs for evaluation: as in training, but no continuous mode (fresh episodes, SPEC §9 item 11)."""
-    return {"reward": reward_cfg, "timeout_s": env_cfg["timeout_s"], "prob_proceed": 0.0,
-            "obs_noise": env_cfg["obs_noise"], "action_noise": env_cfg["action_noise"],
-            "lidar_params": dict(env_cfg["lidar"]), "scene_params": dict(env_cfg["scene"])}
+def eval_env_cfg(env_cfg: dict, reward_cfg: dict) -> WBCEnvCfg:
+    """The sims' config for evaluation: as in training, but no continuous mode (fresh episodes, SPEC §9 item 11);
+    the tolerance is set per job."""
+    return WBCEnvCfg.from_config(env_cfg, reward_cfg, prob_proceed=0.0)
 
 
 def write_eval(out: Path, *, policy: str, env_cfg: dict, reward_cfg: dict, tolerances: list[float], episodes: int,
@@ -245,7 +248,7 @@ def write_eval(out: Path, *, policy: str, env_cfg: dict, reward_cfg: dict, toler
 
     modes = [policy] if policy in ("scripted", "random") else ["sampled", "greedy"]
     t = time.perf_counter()
-    results = evaluate(env_cfg["id"], eval_env_kwargs(env_cfg, reward_cfg), tolerances, episodes, seed, modes,
+    results = evaluate(env_cfg["id"], eval_env_cfg(env_cfg, reward_cfg), tolerances, episodes, seed, modes,
                        checkpoint, workers, video_dir=str(out.parent / "videos") if video else None,
                        video_episodes=video_episodes)
     payload = {**(meta or {}), "policy": policy, "env": env_cfg["name"], "env_id": env_cfg["id"],

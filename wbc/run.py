@@ -82,7 +82,7 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
     plain = OmegaConf.to_container(cfg, resolve=True)
     import torch.multiprocessing as mp  # heavy imports only after the config is known to be good
 
-    from wbc.train import check_env_config, train
+    from wbc.train import env_cfg, train
 
     # joblib's loky start method breaks TorchRL workers (STACK_NOTES); spawn is what TorchRL uses anyway
     mp.set_start_method("spawn", force=True)
@@ -90,7 +90,7 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
     from wbc.runlog import CheckpointError
 
     try:
-        check_env_config(plain)
+        env_cfg(plain)  # the sims' typed config, checked before anything starts
     except ValueError as e:
         _fail(str(e))
     try:

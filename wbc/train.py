@@ -30,7 +30,8 @@ from wbc.agent.reward_scaling import RewardScaler
 from wbc.curriculum.adr import ToleranceADR
 from wbc.curriculum.starts import StartCurriculum, record_library
 from wbc.envs.batched import make_batched_env
-from wbc.envs.wbc_env import TERMINATIONS, WBCEnv
+from wbc.envs.config import WBCEnvCfg
+from wbc.envs.wbc_env import TERMINATIONS
 from wbc.runlog import (CHECKPOINT_VERSION, CheckpointError, ForeignCheckpointError, MetricsCSV, WandbRun,
                         atomic_torch_save, load_checkpoint, newest_valid_checkpoint, prune_checkpoints)
 
@@ -39,28 +40,11 @@ log = logging.getLogger("wbc.train")
 iter_log = logging.getLogger("wbc.train.iterations")
 
 
-def env_kwargs(cfg: dict) -> dict:
-    """gymnasium kwargs of one sim from the `env` and `reward` config groups."""
-    e = cfg["env"]
-    return {"reward": dict(cfg["reward"]), "tolerance_m": cfg["adr"]["tolerance_start_m"],
-            "timeout_s": e["timeout_s"], "prob_new_layout": e["prob_new_layout"], "prob_proceed": e["prob_proceed"],
-            "obs_noise": e["obs_noise"], "action_noise": e["action_noise"], "lidar_params": dict(e["lidar"]),
-            "scene_params": dict(e["scene"])}
-
-
-def check_env_config(cfg: dict) -> None:
-    """Validate the env's kwargs without starting a simulator (raises a one-line ValueError)."""
-    from wbc.envs.registration import ENV_IDS
-
-    if cfg["env"]["id"] not in ENV_IDS:
-        raise ValueError(f"env.id={cfg['env']['id']!r} not in {sorted(ENV_IDS)}")
-    try:
-        WBCEnv.check_kwargs(**{**ENV_IDS[cfg["env"]["id"]], **env_kwargs(cfg)})
-    except ValueError as e:  # name the config key, not the env keyword it became
-        msg = str(e)
-        for kwarg, key in (("scene_params.", "env.scene."), ("lidar_params.", "env.lidar.")):
-            msg = msg.replace(kwarg, key, 1) if msg.startswith(kwarg) else msg
-        raise ValueError(msg) from None
+def env_cfg(cfg: dict, **overrides) -> WBCEnvCfg:
+    """The typed config of one training sim from the `env` and `reward` groups (checked once, here; a bad value
+    raises a one-line ValueError naming its config key). No simulator is started."""
+    return WBCEnvCfg.from_config(cfg["env"], cfg["reward"], tolerance_m=cfg["adr"]["tolerance_start_m"],
+                                 **overrides)
 
 
 def pick_device(name: str) -> torch.device:
@@ -73,8 +57,8 @@ def pick_device(name: str) -> torch.device:
 
 def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed: int, extra_env_kwargs=None):
     b = cfg["budget"]
-    make = partial(make_batched_env, cfg["env"]["id"], b["sims_per_worker"], {**env_kwargs(cfg),
-                                                                                 **(extra_env_kwargs or {})})
+    make = partial(make_batched_env, cfg["env"]["id"], b["sims_per_worker"],
+                   env_cfg(cfg, **(extra_env_kwargs or {})))
     common = dict(frames_per_batch=frames_per_batch, total_frames=total_frames, split_trajs=False,
                   auto_register_policy_transforms=False)
     if b["num_workers"] == 1:
@@ -174,7 +158,7 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     torch.manual_seed(cfg["seed"])
 
     # ---------------------------------------------------------------- model, loss, optimiser, curriculum
-    probe = make_batched_env(cfg["env"]["id"], 1, env_kwargs(cfg))
+    probe = make_batched_env(cfg["env"]["id"], 1, env_cfg(cfg))
     sim = probe.sims[0]
     term_names = list(probe.term_names)
     ac = actor_critic_for(sim, agent)
@@ -369,13 +353,13 @@ def _train(cfg: dict, run_dir: Path) -> dict:
 
 def _start_library(cfg: dict, run_dir: Path) -> Path:
     """run_dir/start_library.pkl: the scripted controller's solved episodes (recorded once per run)."""
-    from wbc.evaluation import eval_env_kwargs
+    from wbc.evaluation import eval_env_cfg
 
     path = run_dir / "start_library.pkl"
     if not path.is_file():
         st = cfg["start"]
         t = time.perf_counter()
-        lib = record_library(cfg["env"]["id"], eval_env_kwargs(cfg["env"], cfg["reward"]), st["episodes"],
+        lib = record_library(cfg["env"]["id"], eval_env_cfg(cfg["env"], cfg["reward"]), st["episodes"],
                              st["seed"], st["tolerance_m"], cfg["evaluation"]["workers"])
         lib.save(path)
         log.info("start library: %d solved scripted episodes of %d in %.0f s -> %s", len(lib.states),

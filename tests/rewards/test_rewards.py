@@ -3,7 +3,8 @@ import dataclasses
 import pytest
 
 from wbc.rewards import terms
-from wbc.rewards.reward_fn import RewardFn, load_preset
+from wbc.envs.config import RewardCfg
+from wbc.rewards.reward_fn import RewardFn
 from wbc.rewards.terms import StepContext
 
 BASE = StepContext(dt_s=0.04, timeout_s=120.0, hold_time_s=1.0, tolerance_m=0.2, goal_dist_m=1.0, in_tolerance=False,
@@ -17,15 +18,15 @@ def ctx(**kw):
 
 
 def test_presets_match_the_seed_appendix():
-    clamp, base = load_preset("clamp"), load_preset("baseline")
-    assert clamp["weights"] == {"time": -15.0, "path_deviation": -10.0, "path_progress": 50.0, "hold_time": 20.0,
+    clamp, base = RewardCfg.preset("clamp"), RewardCfg.preset("baseline")
+    assert clamp.weights == {"time": -15.0, "path_deviation": -10.0, "path_progress": 50.0, "hold_time": 20.0,
                                 "hold_distance": 40.0, "hold_refund": -1.0, "collision": -60.0, "success": 10.0,
                                 "joint_limit": None, "safety_margin": None}
-    assert base["weights"]["joint_limit"] == -20.0 and base["weights"]["safety_margin"] == -1.0
-    assert {k: v for k, v in base["weights"].items() if k not in ("joint_limit", "safety_margin")} == \
-        {k: v for k, v in clamp["weights"].items() if k not in ("joint_limit", "safety_margin")}
-    assert clamp["joint_limit_mode"] == "clamp" and base["joint_limit_mode"] == "terminate"
-    assert clamp["hold_time_s"] == base["hold_time_s"] == 1.0
+    assert base.weights["joint_limit"] == -20.0 and base.weights["safety_margin"] == -1.0
+    assert {k: v for k, v in base.weights.items() if k not in ("joint_limit", "safety_margin")} == \
+        {k: v for k, v in clamp.weights.items() if k not in ("joint_limit", "safety_margin")}
+    assert clamp.joint_limit_mode == "clamp" and base.joint_limit_mode == "terminate"
+    assert clamp.hold_time_s == base.hold_time_s == 1.0
 
 
 def test_terms_hand_computed():
@@ -47,7 +48,7 @@ def test_terms_hand_computed():
 
 
 def test_weighted_sum_and_breakdown():
-    fn = RewardFn(load_preset("baseline")["weights"])
+    fn = RewardFn(RewardCfg.preset("baseline").weights)
     c = ctx(collision=True, safety_dist_m=0.15)
     r, br = fn(c)
     assert r == pytest.approx(sum(br.values()))
@@ -58,7 +59,7 @@ def test_weighted_sum_and_breakdown():
 
 
 def test_accumulated_hold_is_refunded_on_leaving():
-    fn = RewardFn(load_preset("clamp")["weights"])
+    fn = RewardFn(RewardCfg.preset("clamp").weights)
     total = 0.0
     for _ in range(5):
         _, br = fn(ctx(in_tolerance=True, goal_dist_m=0.1))
@@ -76,12 +77,18 @@ def test_null_weight_switches_a_term_off():
 
 
 @pytest.mark.parametrize("bad,match", [({"weights": {"speed": 1.0}}, "speed"),
-                                       ({"weights": {"time": "x"}}, "time"), ({"colour": 1}, "colour")])
+                                       ({"weights": {"time": "x"}}, "reward.weights.time"),
+                                       ({"weights": {"time": float("nan")}}, "reward.weights.time"),
+                                       ({"colour": 1}, "colour"), ({"hold_time_s": 0}, "reward.hold_time_s"),
+                                       ({"joint_limit_mode": "soft"}, "reward.joint_limit_mode"),
+                                       ({"path_progress": "straight"}, "reward.path_progress"),
+                                       ({"hold_distance_shape": 3}, "reward.hold_distance_shape")])
 def test_bad_presets(bad, match):
-    with pytest.raises(ValueError, match=match):
-        load_preset({"name": "x", **bad})
+    with pytest.raises(ValueError, match=match) as e:
+        RewardCfg.from_mapping({"name": "x", **bad})
+    assert "\n" not in str(e.value)
 
 
 def test_unknown_variant():
     with pytest.raises(ValueError, match="nope"):
-        load_preset("nope")
+        RewardCfg.preset("nope")

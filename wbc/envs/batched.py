@@ -24,19 +24,20 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 import wbc.envs  # noqa: F401  (registers the ids in spawned workers)
+from wbc.envs.config import WBCEnvCfg, as_env_cfg
 from wbc.envs.sims import SimBatch
 
 
 class BatchedWBCEnv(EnvBase):
     """`num_sims` sims of one gymnasium id as a TorchRL env."""
 
-    def __init__(self, env_id: str, num_sims: int, env_kwargs: Mapping[str, Any] | None = None,
+    def __init__(self, env_id: str, num_sims: int, env_kwargs: WBCEnvCfg | Mapping[str, Any] | None = None,
                  seed: int | None = None) -> None:
         if num_sims < 1:
             raise ValueError(f"num_sims: {num_sims} must be >= 1")
         super().__init__(batch_size=torch.Size([num_sims]), device="cpu")
-        self.sims = [gym.make(env_id, disable_env_checker=True, **dict(env_kwargs or {})).unwrapped
-                     for _ in range(num_sims)]
+        cfg = as_env_cfg(env_id, env_kwargs)  # checked once for all sims
+        self.sims = [gym.make(env_id, disable_env_checker=True, cfg=cfg).unwrapped for _ in range(num_sims)]
         self.batch = SimBatch(self.sims)
         first = self.sims[0]
         self.term_names = self.batch.term_names
@@ -136,7 +137,8 @@ class BatchedWBCEnv(EnvBase):
         super().close(raise_if_closed=raise_if_closed)
 
 
-def make_batched_env(env_id: str, num_sims: int, env_kwargs: Mapping[str, Any] | None = None,
+def make_batched_env(env_id: str, num_sims: int, env_kwargs: WBCEnvCfg | Mapping[str, Any] | None = None,
                      seed: int | None = None) -> BatchedWBCEnv:
-    """Top-level factory (picklable for TorchRL's spawned workers)."""
+    """Top-level factory (picklable for TorchRL's spawned workers). `env_kwargs`: a `WBCEnvCfg` for every sim, or
+    keywords on top of the id's defaults (`wbc.envs.config.as_env_cfg`)."""
     return BatchedWBCEnv(env_id, num_sims, env_kwargs, seed)

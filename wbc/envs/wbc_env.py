@@ -11,23 +11,20 @@ one batch.
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
-import types
-import typing
-from pathlib import Path as FilePath
-from typing import Any, Mapping
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from wbc.envs.config import WBCEnvCfg
 from wbc.envs.sims import TERMINATIONS, SimBatch
-from wbc.planning.hpf import PATH_PROGRESS, HPFPlanner, Path
-from wbc.rewards.reward_fn import RewardFn, load_preset
+from wbc.planning.hpf import HPFPlanner, Path
+from wbc.rewards.reward_fn import RewardFn
 from wbc.sim import scenes
-from wbc.sim.lidar import Lidar, LidarParams
-from wbc.sim.robot import BASE_Z_M, LASER_OFFSETS_M, Robot, RobotParams
+from wbc.sim.lidar import Lidar
+from wbc.sim.robot import BASE_Z_M, LASER_OFFSETS_M, Robot
 from wbc.sim.world import World
 
 GOAL_RANGE_M = 20.0  # world.size of the reference: Box bound of the goal position (SPEC §2)
@@ -35,153 +32,44 @@ MAX_SPAWN_TRIES = 150  # per layout, then a new layout (SPEC §5.1)
 MAX_LAYOUTS = 50
 
 
-def _dataclass_from(cls, kwargs: Mapping[str, Any] | None, what: str):
-    """`cls(**kwargs)` with every value checked against its field's type first (finite numbers, tuples of them,
-    bools, strings), so that a bad value gives one line naming it instead of a TypeError deep in the sim."""
-    kwargs = dict(kwargs or {})
-    hints = typing.get_type_hints(cls)
-    unknown = set(kwargs) - set(hints)
-    if unknown:
-        raise ValueError(f"{what}: unknown parameter(s) {sorted(unknown)}")
-    for k, v in kwargs.items():
-        if isinstance(v, list):
-            v = kwargs[k] = tuple(v)
-        if not _fits(v, hints[k]):
-            raise ValueError(f"{what}.{k}: {v!r} is not a valid {_type_name(hints[k])}")
-    return cls(**kwargs)
-
-
-def _fits(v: Any, hint: Any) -> bool:
-    origin, args = typing.get_origin(hint), typing.get_args(hint)
-    if origin in (typing.Union, types.UnionType):
-        return any(_fits(v, a) for a in args)
-    if hint is type(None):
-        return v is None
-    if origin is tuple:
-        if not isinstance(v, tuple):
-            return False
-        if len(args) == 2 and args[1] is Ellipsis:
-            return all(_fits(x, args[0]) for x in v)
-        return len(v) == len(args) and all(_fits(x, a) for x, a in zip(v, args))
-    if hint is bool:
-        return isinstance(v, (bool, np.bool_))
-    if hint is int:
-        return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
-    if hint is float:
-        return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
-    if hint is str:
-        return isinstance(v, str)
-    return True
-
-
-def _type_name(hint: Any) -> str:
-    return str(hint).replace("typing.", "") if typing.get_origin(hint) else getattr(hint, "__name__", str(hint))
-
-
 class WBCEnv(gym.Env):
     """Reach-and-hold with a mobile manipulator in Corridor-env or Gap-env (train / test)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
-    def __init__(
-        self,
-        scene: str = "gap",
-        reward: str | Mapping[str, Any] = "clamp",
-        reward_weights: Mapping[str, float | None] | None = None,
-        tolerance_m: float = 0.5,
-        timeout_s: float = 120.0,
-        hold_time_s: float | None = None,
-        hold_distance_shape: str | None = None,
-        path_progress: str | None = None,
-        safety_threshold_m: float | None = None,
-        scene_params: Mapping[str, Any] | None = None,
-        robot_params: Mapping[str, Any] | None = None,
-        lidar_params: Mapping[str, Any] | None = None,
-        obs_noise: bool = True,
-        action_noise: bool = True,
-        goal_obs_noise: float = 2.5e-4,
-        vel_obs_noise: float = 1e-3,
-        prob_new_layout: float = 0.25,
-        prob_proceed: float = 0.0,
-        hpf_cells_per_m: float = 8.0,
-        render_mode: str | None = None,
-        render_size: tuple[int, int] = (480, 360),
-        start_library: str | None = None,
-        start_fraction: float = 1.0,
-    ) -> None:
+    def __init__(self, cfg: WBCEnvCfg | None = None, **kwargs: Any) -> None:
+        """`WBCEnv(cfg)` with a `WBCEnvCfg`, or `WBCEnv(**kwargs)` with `WBCEnvCfg.from_kwargs`'s keywords."""
         super().__init__()
-        self._configure(**{k: v for k, v in locals().items() if k not in ("self", "__class__")})
+        if cfg is None:
+            cfg = WBCEnvCfg.from_kwargs(**kwargs)
+        elif not isinstance(cfg, WBCEnvCfg):
+            raise ValueError(f"cfg: {type(cfg).__name__} is not a WBCEnvCfg")
+        elif kwargs:
+            raise ValueError(f"WBCEnv: pass a cfg or keywords, not both (got cfg and {sorted(kwargs)})")
+        self._configure(cfg)
         self._build()
 
-    @classmethod
-    def check_kwargs(cls, **kwargs: Any) -> None:
-        """Validate constructor keywords without starting a simulator; raises a one-line ValueError."""
-        try:
-            bound = inspect.signature(cls.__init__).bind(None, **kwargs)
-        except TypeError as e:
-            raise ValueError(f"env kwargs: {e}") from None
-        bound.apply_defaults()
-        args = dict(bound.arguments)
-        args.pop("self")
-        cls.__new__(cls)._configure(**args)
-
-    def _configure(self, scene, reward, reward_weights, tolerance_m, timeout_s, hold_time_s, hold_distance_shape,
-                   path_progress, safety_threshold_m, scene_params, robot_params, lidar_params, obs_noise, action_noise,
-                   goal_obs_noise, vel_obs_noise, prob_new_layout, prob_proceed, hpf_cells_per_m, render_mode,
-                   render_size, start_library, start_fraction) -> None:
-        """Check every keyword and set the plain attributes (no PyBullet here)."""
-        if scene not in ("corridor", "gap", "gap_test"):
-            raise ValueError(f"scene: {scene!r} not in ('corridor', 'gap', 'gap_test')")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode: {render_mode!r} not in (None, 'rgb_array')")
-        preset = load_preset(reward)
-        weights = dict(preset.get("weights", {}))
-        weights.update(reward_weights or {})
-        self.reward_fn = RewardFn(weights)
-        self.hold_time_s = float(hold_time_s if hold_time_s is not None else preset.get("hold_time_s", 1.0))
-        self.hold_shape = hold_distance_shape or preset.get("hold_distance_shape", "linear")
-        self.safety_threshold_m = float(safety_threshold_m if safety_threshold_m is not None
-                                        else preset.get("safety_threshold_m", 0.3))
-        if self.hold_shape not in ("linear", "quadratic"):
-            raise ValueError(f"hold_distance_shape: {self.hold_shape!r} not in ('linear', 'quadratic')")
-        self.path_progress = path_progress or preset.get("path_progress", "polyline")
-        if self.path_progress not in PATH_PROGRESS:
-            raise ValueError(f"path_progress: {self.path_progress!r} not in {PATH_PROGRESS}")
-        robot_kw = {k: preset[k] for k in ("joint_limit_mode", "clamp_mode", "clamp_eps_rad") if k in preset}
-        robot_kw.update(robot_params or {})
-        self.robot_p = _dataclass_from(RobotParams, robot_kw, "robot_params")
-        self.lidar_p = _dataclass_from(LidarParams, lidar_params, "lidar_params")
-        self.scene_kind = scene
-        if scene == "corridor":
-            self.scene_p = _dataclass_from(scenes.CorridorParams, scene_params, "scene_params")
-        else:
-            base = dict(scenes.GAP_TEST) if scene == "gap_test" else {}
-            base.update(scene_params or {})
-            self.scene_p = _dataclass_from(scenes.GapParams, base, "scene_params")
-        for name, v in (("timeout_s", timeout_s), ("hold_time_s", self.hold_time_s),
-                        ("safety_threshold_m", self.safety_threshold_m), ("hpf_cells_per_m", hpf_cells_per_m)):
-            if not v > 0:
-                raise ValueError(f"{name}: {v} must be positive")
-        for name, v in (("prob_new_layout", prob_new_layout), ("prob_proceed", prob_proceed)):
-            if not 0.0 <= v <= 1.0:
-                raise ValueError(f"{name}: {v} not in [0, 1]")
-        for name, v in (("goal_obs_noise", goal_obs_noise), ("vel_obs_noise", vel_obs_noise)):
-            if v < 0:
-                raise ValueError(f"{name}: {v} must be >= 0")
-        self.set_tolerance(tolerance_m)
-        self.timeout_s = float(timeout_s)
+    def _configure(self, cfg: WBCEnvCfg) -> None:
+        """The plain attributes the sim and the batch read, from the (already checked) config; no PyBullet here."""
+        self.cfg = cfg
+        r = cfg.reward
+        self.reward_fn = RewardFn(r.active_weights)
+        self.hold_time_s, self.hold_shape = r.hold_time_s, r.hold_distance_shape
+        self.safety_threshold_m, self.path_progress = r.safety_threshold_m, r.path_progress
+        self.robot_p, self.lidar_p = cfg.robot, cfg.lidar
+        self.scene_kind, self.scene_p = cfg.scene, cfg.scene_params
+        self.tolerance_m = cfg.tolerance_m
+        self.timeout_s = cfg.timeout_s
         self.dt = self.robot_p.dt_s
         self.max_steps = int(round(self.timeout_s / self.dt))
         self.hold_steps_needed = int(round(self.hold_time_s / self.dt))
-        self.obs_noise, self.action_noise = bool(obs_noise), bool(action_noise)
-        self.goal_obs_noise, self.vel_obs_noise = float(goal_obs_noise), float(vel_obs_noise)
-        self.prob_new_layout, self.prob_proceed = float(prob_new_layout), float(prob_proceed)
-        self.render_mode, self.render_size = render_mode, tuple(render_size)
-        self.hpf_cells_per_m = float(hpf_cells_per_m)
-        if start_library is not None and not FilePath(start_library).is_file():
-            raise ValueError(f"start_library: {start_library} is not a file")
-        self.start_library_path = start_library
-        self.set_start_fraction(start_fraction)  # the reverse start curriculum (wbc.curriculum.starts); 1 = off
+        self.obs_noise, self.action_noise = cfg.noise.obs, cfg.noise.action
+        self.goal_obs_noise, self.vel_obs_noise = cfg.noise.goal_obs_std, cfg.noise.vel_obs_std
+        self.prob_new_layout, self.prob_proceed = cfg.prob_new_layout, cfg.prob_proceed
+        self.render_mode, self.render_size = cfg.render_mode, cfg.render_size
+        self.hpf_cells_per_m = cfg.hpf_cells_per_m
+        self.start_library_path = cfg.start_library
+        self.start_fraction = cfg.start_fraction  # the reverse start curriculum (wbc.curriculum.starts); 1 = off
 
     def _build(self) -> None:
         """World, robot, sensors, planner and spaces."""

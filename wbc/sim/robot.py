@@ -34,6 +34,10 @@ RACK_SELF_COLLISION_LINKS = (4, 5, 6, 8, 9, 10)
 BASE_RGBA = (0.2, 0.2, 0.22, 1.0)
 
 
+JOINT_LIMIT_MODES = ("clamp", "terminate")
+CLAMP_MODES = ("clip_cmd", "pybullet_only")
+
+
 @dataclass(frozen=True)
 class RobotParams:
     """Kinematic limits (SPEC §1, §3). Joint order is (q1, q4)."""
@@ -56,10 +60,10 @@ class RobotParams:
     collision_margin_m: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.joint_limit_mode not in ("clamp", "terminate"):
-            raise ValueError(f"joint_limit_mode: {self.joint_limit_mode!r} not in ('clamp', 'terminate')")
-        if self.clamp_mode not in ("clip_cmd", "pybullet_only"):
-            raise ValueError(f"clamp_mode: {self.clamp_mode!r} not in ('clip_cmd', 'pybullet_only')")
+        if self.joint_limit_mode not in JOINT_LIMIT_MODES:
+            raise ValueError(f"joint_limit_mode: {self.joint_limit_mode!r} not in {JOINT_LIMIT_MODES}")
+        if self.clamp_mode not in CLAMP_MODES:
+            raise ValueError(f"clamp_mode: {self.clamp_mode!r} not in {CLAMP_MODES}")
         if self.dt_s <= 0:
             raise ValueError(f"dt_s: {self.dt_s} must be positive")
         if self.n_bins < 2:
