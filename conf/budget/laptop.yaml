@@ -4,10 +4,10 @@
 # ~20x longer than collecting; this budget uses 4 epochs of 4 minibatches on batches of 16 sims x 128 steps
 # (2,048 frames) instead. Alone on the machine the 2 x 8 layout ran at ~557 frames/s (Gap-env, measured
 # 2026-12-12); `make table1|table2 budget=laptop` runs two 1 x 16 jobs side by side instead (~880 frames/s together).
-# Re-measured 2026-12-15 with the array step (experiments/results/benchmarks.md, machine otherwise idle, Gap-env,
-# paper network, bf16 learner): 2 x 8 x 128 -> 1,137 frames/s (collect 0.50 s, learn 1.30 s per 2,048-frame
-# batch); 2 x 16 -> 1,265 but it doubles the batch and halves the gradient steps per frame; torch_threads=2 ->
-# 1,103. The learner dominates, so the split stays 2 x 8.
+# Re-measured 2026-12-15 (experiments/results/benchmarks.md, session 6, machine otherwise idle, Gap-env, paper
+# network, bf16 learner on both cores): 2 x 8 x 128 -> 1,755 frames/s (collect 0.47 s, learn 0.65 s per 2,048-frame
+# batch; the code before issue 9: 905); 2 x 16 x 128 with 8 minibatches (same minibatch size and Adam steps per
+# frame) -> 2,182, but it halves the policy updates per frame, which changes what is learned; the split stays 2 x 8.
 name: laptop
 frames: 1200000
 num_workers: 2

@@ -47,6 +47,8 @@ AGENT = {"lr": 2.5e-4, "adam_eps": 1e-5, "clip_epsilon": 0.2, "clip_value": Fals
          "critic_coef": 0.5, "normalize_advantage": True, "gamma": 0.999, "gae_lambda": 0.8}
 ENV_IDS = ("wbc/Gap-v0", "wbc/Corridor-v0")
 DEFAULT_E2E = ("old=budget=laptop agent.precision=fp32@old", "new=budget=laptop",
+               "new-learner-1-thread=budget=laptop budget.learner_threads=1",
+               "new-4096-frame-batches=budget=laptop budget.sims_per_worker=16 budget.minibatches=8",
                "ppo_fast-old=agent=ppo_fast budget=compare agent.precision=fp32@old",
                "ppo_fast-new=agent=ppo_fast budget=compare")
 
@@ -102,11 +104,28 @@ print(json.dumps(int(sys.argv[2]) / (time.perf_counter() - t)))
 """
 
 
-def env_single_tree(env_id: str, steps: int, tree: Path) -> float:
-    """`env_single` with another checkout's code (PYTHONPATH), in a subprocess on this process's core."""
+def tree_env(tree: Path) -> dict:
+    """Environment variables for a subprocess that runs `tree`'s code and `tree`'s conf/ (run it with cwd=tree:
+    the working directory comes first on sys.path). Checked: a checkout without `wbc/conf` would import the
+    installed package's conf (the editable install maps `wbc.conf` to this checkout's conf/), so it gets the link
+    that the wheel's package mapping would give it."""
+    tree = tree.resolve()
+    link = tree / "wbc" / "conf"
+    if not link.exists():
+        link.symlink_to("../conf")
     env = {**os.environ, "PYTHONPATH": f"{tree}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    out = subprocess.run([sys.executable, "-c", _SINGLE_SNIPPET, env_id, str(steps)], env=env, capture_output=True,
-                         text=True, check=True)
+    probe = subprocess.run([sys.executable, "-c", "import wbc, wbc.confio as c; print(wbc.__file__); "
+                            "print(c.CONF_DIR.resolve())"], env=env, cwd=tree, capture_output=True, text=True,
+                           check=True).stdout.split()
+    if not all(Path(p).resolve().is_relative_to(tree) for p in probe):
+        raise SystemExit(f"error: --old-tree {tree}: its code or conf does not load from it ({probe})")
+    return env
+
+
+def env_single_tree(env_id: str, steps: int, tree: Path) -> float:
+    """`env_single` with another checkout's code, in a subprocess on this process's core."""
+    out = subprocess.run([sys.executable, "-c", _SINGLE_SNIPPET, env_id, str(steps)], env=tree_env(tree),
+                         cwd=tree.resolve(), capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1])
 
 
@@ -163,17 +182,17 @@ def e2e_fps(overrides: str, iterations: int, tree: Path | None, workdir: Path) -
     frames_per_batch = None
     cmd = [sys.executable, "-m", "wbc.run", "env=gap", "reward=clamp", "seed=0", "logger=csv", "progress=false",
            "evaluation.envs=[]", f"hydra.run.dir={run_dir}", *args]
-    env = dict(os.environ)
-    if tree is not None:
-        env["PYTHONPATH"] = f"{tree}{os.pathsep}{env.get('PYTHONPATH', '')}"
+    env = dict(os.environ) if tree is None else tree_env(tree)
+    cwd = None if tree is None else tree.resolve()
     # the budget's batch size, to ask for `iterations` batches
-    probe = subprocess.run([*cmd, "--cfg", "job", "--resolve"], env=env, capture_output=True, text=True, check=True)
+    probe = subprocess.run([*cmd, "--cfg", "job", "--resolve"], env=env, cwd=cwd, capture_output=True, text=True,
+                           check=True)
     import yaml
 
     budget = yaml.safe_load(probe.stdout)["budget"]
     frames_per_batch = budget["num_workers"] * budget["sims_per_worker"] * budget["steps_per_sim"]
     t = time.perf_counter()
-    subprocess.run([*cmd, f"budget.frames={iterations * frames_per_batch}"], env=env, check=True,
+    subprocess.run([*cmd, f"budget.frames={iterations * frames_per_batch}"], env=env, cwd=cwd, check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     wall = time.perf_counter() - t
     with open(run_dir / "metrics.csv") as f:
@@ -183,6 +202,8 @@ def e2e_fps(overrides: str, iterations: int, tree: Path | None, workdir: Path) -
             "frames_per_batch": frames_per_batch, "fps": med(float(r["time/fps"]) for r in rows),
             "collect_s": med(float(r["time/collect_s"]) for r in rows),
             "learn_s": med(float(r["time/learn_s"]) for r in rows), "wall_s": wall,
+            # logging + checkpointing, counted in time/fps since issue 9 (runs of older code leave it out)
+            "other_s": med(float(r["time/other_s"]) for r in rows) if "time/other_s" in rows[0] else None,
             "layout": f"{budget['num_workers']} x {budget['sims_per_worker']} x {budget['steps_per_sim']}"}
 
 
@@ -208,12 +229,14 @@ def markdown(out: dict) -> str:
               f"({lr_['bf16_all_threads_over_one']:.2f}x one thread)."]
     if r.get("end_to_end"):
         lines += ["", "### End to end (`python -m wbc.run env=gap reward=clamp ...`, median `time/fps` after 3 "
-                      "iterations)", "", "| run | overrides | code | layout | frames/s | collect s | learn s |",
-                  "|---|---|---|---|---|---|---|"]
+                      "iterations; new code counts logging and checkpointing, `other s`, in it, old code did not)", "",
+                  "| run | overrides | code | layout | frames/s | collect s | learn s | other s |",
+                  "|---|---|---|---|---|---|---|---|"]
         for name, v in r["end_to_end"].items():
             if isinstance(v, dict):
+                other = "-" if v.get("other_s") is None else f"{v['other_s']:.3f}"
                 lines.append(f"| {name} | `{v['overrides']}` | {v['code']} | {v['layout']} | {v['fps']:.0f} | "
-                             f"{v['collect_s']:.2f} | {v['learn_s']:.2f} |")
+                             f"{v['collect_s']:.2f} | {v['learn_s']:.2f} | {other} |")
         ratios = {k: v for k, v in r["end_to_end"].items() if not isinstance(v, dict)}
         if ratios:
             lines += [""] + [f"- {k}: {v:.2f}x" for k, v in ratios.items()]
@@ -319,7 +342,7 @@ def main() -> None:
                     print(f"skipping {name}: needs --old-tree", file=sys.stderr)
                     continue
                 e2e[name] = e2e_fps(overrides, args.e2e_iterations, args.old_tree if old else None, Path(tmp))
-        for a, b in (("new", "old"), ("ppo_fast-new", "ppo_fast-old")):
+        for a, b in (("new", "old"), ("new-4096-frame-batches", "old"), ("ppo_fast-new", "ppo_fast-old")):
             if a in e2e and b in e2e:
                 e2e[f"{a}_over_{b}"] = e2e[a]["fps"] / e2e[b]["fps"]
         res["end_to_end"] = e2e

@@ -55,7 +55,11 @@ def _cpu_has_fast_bf16() -> bool:
 
 
 def make_optimizer(params, agent: Mapping) -> torch.optim.Adam:
-    return torch.optim.Adam(params, lr=agent["lr"], eps=agent["adam_eps"])
+    """Adam with PyTorch's fused kernel (one pass over all parameters instead of ~10 elementwise ops per tensor:
+    4-5 % of a paper-network PPO step on this CPU, benchmarks.md), the same update rule as the reference."""
+    params = list(params)
+    fused = all(p.device.type in ("cpu", "cuda") and p.is_floating_point() for p in params)
+    return torch.optim.Adam(params, lr=agent["lr"], eps=agent["adam_eps"], fused=fused)
 
 
 def learning_rate(progress: float, agent: Mapping) -> float:
