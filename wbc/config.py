@@ -207,16 +207,17 @@ def check(cfg) -> str | None:
         if not ck.is_file():
             return f"fork={cfg.fork}: no checkpoint there (a run directory with checkpoints/latest.pt, or a .pt file)"
     for key in ("agent.lr", "agent.lr_end", "agent.clip_epsilon", "agent.gae_lambda", "agent.adam_eps",
-                "agent.max_grad_norm", "agent.epochs", "agent.minibatches", "agent.obs_clip", "agent.reward_clip", "budget.frames", "budget.num_workers",
-                "budget.sims_per_worker", "budget.steps_per_sim", "adr.tolerance_start_m", "adr.tolerance_end_m",
-                "adr.steps", "adr.window", "adr.update_every", "start.episodes", "start.tolerance_m", "start.step", "start.window", "checkpoint_every", "torch_threads", "budget.eval_episodes",
-                "evaluation.workers"):
+                "agent.max_grad_norm", "agent.epochs", "agent.minibatches", "agent.obs_clip", "agent.reward_clip",
+                "budget.frames", "budget.num_workers", "budget.sims_per_worker", "budget.steps_per_sim",
+                "budget.eval_episodes", "adr.tolerance_start_m", "adr.tolerance_end_m", "adr.steps", "adr.window",
+                "adr.update_every", "start.episodes", "start.tolerance_m", "start.step", "start.window",
+                "checkpoint_every", "torch_threads", "evaluation.workers"):
         if (msg := _positive(cfg, key)) is not None:
             return msg
     if cfg.start.retreat_at >= cfg.start.advance_at or not 0 <= cfg.start.retreat_at or cfg.start.advance_at > 1:
         return f"start: need 0 <= start.retreat_at ({cfg.start.retreat_at}) < start.advance_at ({cfg.start.advance_at}) <= 1"
-    for key in ("agent.gamma", "agent.gae_lambda", "adr.shrink_at",
-                "adr.grow_at", "agent.lr_hold_fraction", "agent.lr_decay_end_fraction"):
+    for key in ("agent.gamma", "agent.gae_lambda", "adr.shrink_at", "adr.grow_at", "agent.lr_hold_fraction",
+                "agent.lr_decay_end_fraction"):
         v = _get(cfg, key)
         if not 0.0 <= v <= 1.0:
             return f"{key}={v} must be in [0, 1]"
