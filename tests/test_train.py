@@ -116,6 +116,20 @@ def test_resume_auto_finishes_once(tmp_path):
     assert (d / "eval-gap.json").is_file()  # but the missing evaluation was done
 
 
+def test_resume_auto_keeps_the_config_the_run_trained_with(tmp_path):
+    """A re-launched `resume=auto` job continues with the config in its checkpoint, not with today's composition
+    (Hydra has rewritten .hydra/config.yaml by then): a changed value is named in a warning and not applied, while
+    the resumable keys (more frames, threads) are."""
+    d = tmp_path / "run"
+    run(d, "budget.frames=512", "logger=csv", "resume=auto", "agent.lr=2e-4")
+    p = run(d, "budget.frames=1024", "logger=csv", "resume=auto", "agent.lr=9e-4", "budget.learner_threads=2")
+    assert "agent.lr=0.0002 (now 0.0009)" in p.stderr
+    state = torch.load(d / "checkpoints" / "latest.pt", weights_only=True)
+    assert state["frames"] == 1024
+    assert state["config"]["agent"]["lr"] == 2e-4 and state["config"]["budget"]["learner_threads"] == 2
+    assert [float(x["lr"]) for x in rows(d)] == pytest.approx([2e-4, 2e-4], rel=0.05)
+
+
 def test_resume_of_a_run_stored_before_a_reward_key_existed(tmp_path):
     """Runs stored before `reward.path_progress` was added resume with the key's default (polyline)."""
     import yaml

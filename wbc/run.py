@@ -27,8 +27,9 @@ schema.register()
 
 
 # keys a resuming call may change; everything else comes from the stored config
-RESUME_OVERRIDABLE = ("budget.frames", "progress", "checkpoint_every", "checkpoint_keep", "torch_threads", "evaluation.envs",
-                      "evaluation.tolerances", "evaluation.workers", "budget.eval_episodes")
+RESUME_OVERRIDABLE = ("budget.frames", "progress", "checkpoint_every", "checkpoint_keep", "torch_threads",
+                      "budget.learner_threads", "evaluation.envs", "evaluation.tolerances", "evaluation.workers",
+                      "budget.eval_episodes")
 
 
 def _overridden(key: str) -> bool:
@@ -47,8 +48,7 @@ def main(cfg: DictConfig) -> dict | None:
         # continue this run directory if it holds a checkpoint (a requeued or re-launched sweep job), else start
         here = Path(HydraConfig.get().runtime.output_dir)
         if (here / "checkpoints" / "latest.pt").is_file():
-            stored = OmegaConf.to_container(cfg, resolve=True)
-            cfg = OmegaConf.merge(OmegaConf.structured(schema.Config), stored)
+            cfg = _stored_training_config(here, cfg)
             cfg.resume = str(here)
             return _start(cfg, here, warn_ignored=False)
         cfg.resume = None
@@ -67,6 +67,50 @@ def main(cfg: DictConfig) -> dict | None:
     else:
         run_dir = Path(HydraConfig.get().runtime.output_dir)
     return _start(cfg, run_dir, warn_ignored=bool(resume))
+
+
+def _leaf_items(node, prefix: str = ""):
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _leaf_items(v, f"{prefix}{k}.")
+    else:
+        yield prefix[:-1], node
+
+
+def _stored_training_config(run_dir: Path, cfg_now: DictConfig) -> DictConfig:
+    """resume=auto: the config the run trained with (the one in its checkpoint; Hydra has just overwritten
+    .hydra/config.yaml with today's composition), with this call's RESUME_OVERRIDABLE overrides. So a changed
+    default (a new precision, a new reward default) does not silently apply to a resumed run; each key that
+    differs from today's composition is named in one warning line."""
+    import torch  # only when resuming
+
+    state = None
+    for path in [run_dir / "checkpoints" / "latest.pt", *sorted((run_dir / "checkpoints").glob("iter_*.pt"),
+                                                               reverse=True)]:
+        try:
+            state = torch.load(path, map_location="cpu", weights_only=True)
+            break
+        except Exception:  # torn or foreign: the trainer reports it, or falls back, with its own message
+            continue
+    if state is None or not isinstance(state.get("config"), dict):
+        return cfg_now
+    try:
+        cfg = OmegaConf.merge(OmegaConf.structured(schema.Config), state["config"])
+    except Exception as e:  # a key this version no longer has: continue under today's composition, and say so
+        print(f"warning: resume=auto: the checkpoint's config does not fit this version ({e}); "
+              f"continuing {run_dir} with today's composition", file=sys.stderr)
+        return cfg_now
+    for key in RESUME_OVERRIDABLE:
+        if _overridden(key):
+            OmegaConf.update(cfg, key, OmegaConf.select(cfg_now, key))
+    stored = dict(_leaf_items(OmegaConf.to_container(cfg, resolve=True)))
+    now = dict(_leaf_items(OmegaConf.to_container(cfg_now, resolve=True)))
+    differ = [f"{k}={stored.get(k)!r} (now {now.get(k)!r})" for k in sorted(set(stored) | set(now))
+              if k != "resume" and stored.get(k) != now.get(k)]
+    if differ:
+        print(f"warning: resume=auto continues {run_dir} with its stored config: {'; '.join(differ)}",
+              file=sys.stderr)
+    return cfg
 
 
 def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
