@@ -1,0 +1,4 @@
+- +experiment=paper_protocol_gap
+- reward=clamp
+- seed=0
+- progress=false
