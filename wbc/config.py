@@ -179,14 +179,14 @@ def reward_with_defaults(reward: dict) -> dict:
     return OmegaConf.to_container(OmegaConf.merge(OmegaConf.structured(RewardCfg), reward))
 
 
-def _leaves(node, prefix: str = ""):
+def leaves(node, prefix: str = ""):
     """(dotted key, value) of every scalar in a plain nested dict / list."""
     if isinstance(node, dict):
         for k, v in node.items():
-            yield from _leaves(v, f"{prefix}{k}.")
+            yield from leaves(v, f"{prefix}{k}.")
     elif isinstance(node, (list, tuple)):
         for i, v in enumerate(node):
-            yield from _leaves(v, f"{prefix[:-1]}[{i}].")
+            yield from leaves(v, f"{prefix[:-1]}[{i}].")
     else:
         yield prefix[:-1], node
 
@@ -195,7 +195,7 @@ def check(cfg) -> str | None:
     """First problem with the composed config, as one line naming the key; None if it is fine."""
     from omegaconf import OmegaConf
 
-    for key, v in _leaves(OmegaConf.to_container(cfg, resolve=True)):
+    for key, v in leaves(OmegaConf.to_container(cfg, resolve=True)):
         if isinstance(v, float) and not math.isfinite(v):  # nan passes every range check below (nan < 0 is False)
             return f"{key}={v} must be a finite number"
     if cfg.seed < 0:

@@ -69,29 +69,18 @@ def main(cfg: DictConfig) -> dict | None:
     return _start(cfg, run_dir, warn_ignored=bool(resume))
 
 
-def _leaf_items(node, prefix: str = ""):
-    if isinstance(node, dict):
-        for k, v in node.items():
-            yield from _leaf_items(v, f"{prefix}{k}.")
-    else:
-        yield prefix[:-1], node
-
-
 def _stored_training_config(run_dir: Path, cfg_now: DictConfig) -> DictConfig:
     """resume=auto: the config the run trained with (the one in its checkpoint; Hydra has just overwritten
     .hydra/config.yaml with today's composition), with this call's RESUME_OVERRIDABLE overrides. So a changed
     default (a new precision, a new reward default) does not silently apply to a resumed run; each key that
     differs from today's composition is named in one warning line."""
-    import torch  # only when resuming
+    from wbc.runlog import CheckpointError, load_checkpoint, newest_valid_checkpoint  # torch: only when resuming
 
-    state = None
-    for path in [run_dir / "checkpoints" / "latest.pt", *sorted((run_dir / "checkpoints").glob("iter_*.pt"),
-                                                               reverse=True)]:
-        try:
-            state = torch.load(path, map_location="cpu", weights_only=True)
-            break
-        except Exception:  # torn or foreign: the trainer reports it, or falls back, with its own message
-            continue
+    try:
+        state = load_checkpoint(run_dir / "checkpoints" / "latest.pt")
+    except CheckpointError:  # torn: the trainer falls back to the same iter_*.pt, with its own message
+        found = newest_valid_checkpoint(run_dir / "checkpoints")
+        state = found[1] if found is not None else None
     if state is None or not isinstance(state.get("config"), dict):
         return cfg_now
     try:
@@ -103,8 +92,8 @@ def _stored_training_config(run_dir: Path, cfg_now: DictConfig) -> DictConfig:
     for key in RESUME_OVERRIDABLE:
         if _overridden(key):
             OmegaConf.update(cfg, key, OmegaConf.select(cfg_now, key))
-    stored = dict(_leaf_items(OmegaConf.to_container(cfg, resolve=True)))
-    now = dict(_leaf_items(OmegaConf.to_container(cfg_now, resolve=True)))
+    stored = dict(schema.leaves(OmegaConf.to_container(cfg, resolve=True)))
+    now = dict(schema.leaves(OmegaConf.to_container(cfg_now, resolve=True)))
     differ = [f"{k}={stored.get(k)!r} (now {now.get(k)!r})" for k in sorted(set(stored) | set(now))
               if k != "resume" and stored.get(k) != now.get(k)]
     if differ:

@@ -55,10 +55,11 @@ def pick_device(name: str) -> torch.device:
     return torch.device(name)
 
 
-def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed: int, extra_env_kwargs=None):
+def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed: int,
+               sim_cfg: WBCEnvCfg | None = None):
+    """The collector over the budget's workers; `sim_cfg`: the sims' config if already built (else from `cfg`)."""
     b = cfg["budget"]
-    make = partial(make_batched_env, cfg["env"]["id"], b["sims_per_worker"],
-                   env_cfg(cfg, **(extra_env_kwargs or {})))
+    make = partial(make_batched_env, cfg["env"]["id"], b["sims_per_worker"], sim_cfg or env_cfg(cfg))
     common = dict(frames_per_batch=frames_per_batch, total_frames=total_frames, split_trajs=False,
                   auto_register_policy_transforms=False)
     if b["num_workers"] == 1:
@@ -158,7 +159,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     torch.manual_seed(cfg["seed"])
 
     # ---------------------------------------------------------------- model, loss, optimiser, curriculum
-    probe = make_batched_env(cfg["env"]["id"], 1, env_cfg(cfg))
+    sim_cfg = env_cfg(cfg)
+    probe = make_batched_env(cfg["env"]["id"], 1, sim_cfg)
     sim = probe.sims[0]
     term_names = list(probe.term_names)
     ac = actor_critic_for(sim, agent)
@@ -231,9 +233,10 @@ def _train(cfg: dict, run_dir: Path) -> dict:
         return {}
     # A resumed run draws fresh episodes: its sims are re-seeded from the iteration it resumes at. The sims' first
     # reset happens inside the collector, so the start curriculum's fraction goes in with their constructor.
-    start_kwargs = {"start_library": str(library), "start_fraction": starts.fraction} if library else {}
+    if library:
+        sim_cfg = sim_cfg.replace(start_library=str(library), start_fraction=starts.fraction)
     collector = _collector(cfg, policy, frames_per_batch, math.ceil(remaining / frames_per_batch) * frames_per_batch,
-                           seed=cfg["seed"] + 1009 * iteration, extra_env_kwargs=start_kwargs)
+                           seed=cfg["seed"] + 1009 * iteration, sim_cfg=sim_cfg)
     _push(collector, "set_tolerance", adr.tolerance, budget["num_workers"])
     if starts.enabled:
         _push(collector, "set_start_fraction", starts.fraction, budget["num_workers"])

@@ -301,8 +301,8 @@ class WBCEnvCfg:
         return cls(
             scene=scene, scene_params=scene_p, reward=reward_cfg, robot=build(RobotParams, robot_kw, "robot"),
             lidar=build(LidarParams, lidar_params, "lidar"),
-            noise=build(NoiseCfg, {"obs": obs_noise, "action": action_noise, "goal_obs_std": goal_obs_noise,
-                                   "vel_obs_std": vel_obs_noise}, "noise"),
+            noise=NoiseCfg(obs=obs_noise, action=action_noise, goal_obs_std=goal_obs_noise,
+                           vel_obs_std=vel_obs_noise),
             tolerance_m=tolerance_m, timeout_s=timeout_s, prob_new_layout=prob_new_layout,
             prob_proceed=prob_proceed, hpf_cells_per_m=hpf_cells_per_m, start_library=start_library,
             start_fraction=start_fraction, render_mode=render_mode,
@@ -313,23 +313,19 @@ class WBCEnvCfg:
         """From the Hydra `env` and `reward` groups (plain dicts), with the gymnasium id's defaults (its scene,
         Corridor-env's continuous mode) and keyword `overrides` (e.g. tolerance_m). A bad value's message names
         its config key (`env.timeout_s: 0.0 must be > 0`, `env.scene.tunnel_width_m: ...`)."""
-        from wbc.envs.registration import ENV_IDS
-
-        if env["id"] not in ENV_IDS:
-            raise ValueError(f"env.id: {env['id']!r} not in {sorted(ENV_IDS)}")
-        kwargs = {**ENV_IDS[env["id"]], "reward": reward, "timeout_s": env["timeout_s"],
-                  "prob_new_layout": env["prob_new_layout"], "prob_proceed": env["prob_proceed"],
-                  "obs_noise": env["obs_noise"], "action_noise": env["action_noise"],
-                  "lidar_params": dict(env["lidar"]), "scene_params": dict(env["scene"]), **overrides}
+        kwargs = {"reward": reward, "timeout_s": env["timeout_s"], "prob_new_layout": env["prob_new_layout"],
+                  "prob_proceed": env["prob_proceed"], "obs_noise": env["obs_noise"],
+                  "action_noise": env["action_noise"], "lidar_params": dict(env["lidar"]),
+                  "scene_params": dict(env["scene"]), **overrides}
         try:
-            return cls.from_kwargs(**kwargs)
+            return as_env_cfg(env["id"], kwargs)
         except ValueError as e:
             raise ValueError(config_key_message(str(e))) from None
 
 
 # field path of a WBCEnvCfg message -> the Hydra config key it came from
-CONFIG_KEYS = (("scene_params.", "env.scene."), ("lidar.", "env.lidar."), ("noise.obs:", "env.obs_noise:"),
-               ("noise.action:", "env.action_noise:"), ("timeout_s:", "env.timeout_s:"),
+CONFIG_KEYS = (("env id:", "env.id:"), ("scene_params.", "env.scene."), ("lidar.", "env.lidar."),
+               ("noise.obs:", "env.obs_noise:"), ("noise.action:", "env.action_noise:"), ("timeout_s:", "env.timeout_s:"),
                ("prob_new_layout:", "env.prob_new_layout:"), ("prob_proceed:", "env.prob_proceed:"))
 
 
