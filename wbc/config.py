@@ -101,6 +101,7 @@ class AgentCfg:
     reward_norm: str = "none"
     reward_clip: float = 10.0
     precision: str = "auto"  # auto: bf16 on CUDA and on CPUs with native bf16 matmuls, else fp32
+    fused_scan_inference: bool = True  # the scan block's conv stack as one fused kernel without autograd on CPU
 
 
 @dataclass

@@ -26,6 +26,7 @@ from torch.nn import functional as F
 from torchrl.modules import ActorValueOperator, ProbabilisticActor, ValueOperator
 
 from wbc.agent.running import merge_moments
+from wbc.agent.scan_kernel import conv_params, fused_forward, layer_table, leaky_slope
 
 N_SCAN = 201
 N_PROPRIO = 10  # goal (3) + base velocity (3) + q (2) + dq (2)
@@ -53,6 +54,13 @@ def _mlp(sizes: list[int], slope: float, last_activation: bool = True) -> nn.Seq
     return nn.Sequential(*layers)
 
 
+def _plain_cpu(t: torch.Tensor) -> bool:
+    """A CPU tensor with its own storage: not a vmap / functorch wrapper, a fake tensor or a tensor subclass
+    (the fused kernel reads the memory through numpy)."""
+    return (type(t) is torch.Tensor and t.device.type == "cpu" and not torch.compiler.is_compiling()
+            and not torch._C._functorch.is_functorch_wrapped_tensor(t))
+
+
 class ScanBlock(nn.Module):
     """Conv1D stack (a channel count of 0 means MaxPool with that kernel and stride) + dense layers."""
 
@@ -70,6 +78,9 @@ class ScanBlock(nn.Module):
         self.conv = nn.Sequential(*layers, nn.Flatten())
         self.dense = _mlp([ch * length, *cfg.scan_dense], cfg.leaky_slope)
         self.out_dim = cfg.scan_dense[-1]
+        self.table, self.n_acts, _ = layer_table(self.conv, N_SCAN)
+        self.slope = leaky_slope(self.conv)
+        self.fused_inference = True  # without autograd on CPU, the conv stack runs as one fused kernel
 
     def forward(self, scan: torch.Tensor) -> torch.Tensor:
         """scan [N, 201] -> [N, out_dim], with the reference's parameters and arithmetic, laid out for speed
@@ -78,7 +89,12 @@ class ScanBlock(nn.Module):
         - each Conv1d / MaxPool1d runs as a 1 x k conv2d / max_pool2d on a channels-last [N, C, 1, L] tensor:
           oneDNN's channels-last kernels for 2-8 channels beat its 1-D ones over forward + backward;
         - a LeakyReLU followed by a MaxPool runs after the pool, on a third of the elements: the activation is
-          strictly increasing, so max(f(x)) = f(max(x)) and the gradient goes to the same element."""
+          strictly increasing, so max(f(x)) = f(max(x)) and the gradient goes to the same element;
+        - without autograd on CPU (the collector's and evaluation's policy calls, GAE's values) the conv stack runs
+          as one fused kernel (`wbc.agent.scan_kernel`, fp32, 1.2-4x faster than the calls below at 16-4,096 scans),
+          unless `fused_inference` is set False."""
+        if self.fused_inference and not torch.is_grad_enabled() and _plain_cpu(scan):
+            return self.dense(fused_forward(scan, conv_params(self.conv), self.table, self.n_acts, self.slope))
         h = scan.reshape(-1, 1, 1, scan.shape[-1])
         mods = list(self.conv)
         i = 0
@@ -268,7 +284,7 @@ INITS = ("default", "orthogonal")
 
 def make_actor_critic(obs_low, obs_high, n_dims: int = 5, n_bins: int = 5, cfg: NetConfig = NetConfig(), *,
                       net: str = "paper", obs_norm: str = "box", init: str = "default", obs_clip: float = 10.0,
-                      mlp_hidden: tuple[int, ...] = (64, 64)) -> ActorCritic:
+                      mlp_hidden: tuple[int, ...] = (64, 64), fused_scan_inference: bool = True) -> ActorCritic:
     """Common module ("hidden"), a ProbabilisticActor over "logits" (one categorical per dimension), a value head.
 
     The defaults are the reference's network (SPEC §7.1) on Box-normalised inputs with PyTorch's default init."""
@@ -278,6 +294,7 @@ def make_actor_critic(obs_low, obs_high, n_dims: int = 5, n_bins: int = 5, cfg: 
     n_out = n_dims * n_bins
     if net == "paper":
         common_net: nn.Module = Trunk(norm, cfg)
+        common_net.scan.fused_inference = fused_scan_inference
         policy_mlp = _mlp([common_net.out_dim, *cfg.policy_head, n_out], cfg.leaky_slope, last_activation=False)
         value_mlp = _mlp([common_net.out_dim, *cfg.value_head, 1], cfg.leaky_slope, last_activation=False)
     else:
@@ -306,4 +323,5 @@ def actor_critic_for(sim, agent: dict) -> ActorCritic:
     return make_actor_critic(sim.obs_norm_low, sim.obs_norm_high, n_dims=len(sim.action_space.nvec),
                              n_bins=int(sim.action_space.nvec[0]), net=agent.get("net", "paper"),
                              obs_norm=agent.get("obs_norm", "box"), init=agent.get("init", "default"),
-                             obs_clip=agent.get("obs_clip", 10.0), mlp_hidden=tuple(agent.get("mlp_hidden", (64, 64))))
+                             obs_clip=agent.get("obs_clip", 10.0), mlp_hidden=tuple(agent.get("mlp_hidden", (64, 64))),
+                             fused_scan_inference=bool(agent.get("fused_scan_inference", True)))

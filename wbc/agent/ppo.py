@@ -26,7 +26,10 @@ def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
         normalize_advantage=agent["normalize_advantage"],
         clip_value=agent["clip_epsilon"] if agent["clip_value"] else None,
     )
-    gae = GAE(gamma=agent["gamma"], lmbda=agent["gae_lambda"], value_network=ac.critic, average_gae=False)
+    # deactivate_vmap: the critic takes any batch shape, so observations and next observations go through it as
+    # two plain calls (which the fused scan kernel serves) instead of one functorch vmap call
+    gae = GAE(gamma=agent["gamma"], lmbda=agent["gae_lambda"], value_network=ac.critic, average_gae=False,
+              deactivate_vmap=True)
     return loss, gae
 
 
