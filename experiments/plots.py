@@ -1,8 +1,10 @@
 """Figures from finished runs: the paper's Fig. 6 and success rate against tolerance (Table I).
 
     python experiments/plots.py <run_or_sweep_dir> [more dirs ...] [--out experiments/results] [--name tag]
+                                [--paper-marks]
 
-- fig6_left_<name>.png: ADR tolerance against training frames, both rewards, every seed.
+- fig6_left_<name>.png: ADR tolerance against training frames, both rewards, every seed; `--paper-marks` adds the
+  paper's milestones as its text gives them (clamp 0.05 m at ~40M, baseline 0.1 m at 60M; Corridor-env, 60M frames).
 - fig6_right_<name>.png: episode return against the frame the episode ended at, running mean with factor 0.95
   (from each run's episodes.csv; runs without one fall back to per-iteration mean returns from metrics.csv).
 - success_vs_tolerance_<name>.png: success rate against tolerance from eval-corridor.json (Table I), if present.
@@ -22,7 +24,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import yaml  # noqa: E402
 
-from wbc.paper import PAPER  # noqa: E402
+from wbc.paper import PAPER, PAPER_FIG6  # noqa: E402
 
 COLOURS = {"baseline": "tab:blue", "clamp": "tab:red"}
 
@@ -69,13 +71,17 @@ def _finish(fig, ax, xlabel: str, ylabel: str, title: str, path: Path, legend_ou
     return path
 
 
-def fig6(runs: list[Path], out: Path, name: str) -> list[Path]:
+def fig6(runs: list[Path], out: Path, name: str, paper_marks: bool = False) -> list[Path]:
     fig, ax = plt.subplots(figsize=(6, 4))
     for run in runs:
         reward, seed = _label(run)
         rows = _read(run / "metrics.csv")
         ax.plot([float(r["frames"]) for r in rows], [float(r["adr/tolerance"]) for r in rows],
                 color=COLOURS.get(reward), label=f"{reward} {seed}", alpha=0.8)
+    if paper_marks:  # the paper's milestones, from its text (Corridor-env, 60M frames): beside, not the same task
+        for reward, (frames, tol, text) in PAPER_FIG6.items():
+            ax.scatter([frames], [tol], marker="*", s=120, color=COLOURS.get(reward), edgecolor="black", zorder=5,
+                       label=f"paper ({reward}): {text}")
     left = _finish(fig, ax, "training frames", "ADR goal tolerance (m)", "Fig. 6 (left): tolerance adaptation",
                    out / f"fig6_left_{name}.png")
 
@@ -137,12 +143,14 @@ def main() -> None:
     ap.add_argument("paths", type=Path, nargs="+")
     ap.add_argument("--out", type=Path, default=Path("experiments/results"))
     ap.add_argument("--name", default="runs")
+    ap.add_argument("--paper-marks", action="store_true",
+                    help="mark on Fig. 6 (left) the tolerance each reward reached in the paper and when (its text)")
     args = ap.parse_args()
     runs = find_runs(args.paths)
     if not runs:
         ap.error(f"no run (a directory with metrics.csv) under {', '.join(map(str, args.paths))}")
     args.out.mkdir(parents=True, exist_ok=True)
-    written = fig6(runs, args.out, args.name)
+    written = fig6(runs, args.out, args.name, paper_marks=args.paper_marks)
     extra = success_vs_tolerance(runs, args.out, args.name)
     for p in written + ([extra] if extra else []):
         print(f"wrote {p}")

@@ -2,6 +2,7 @@
 
     python experiments/tables.py table1 multirun/table1_corridor/<budget> [--out experiments/results]
     python experiments/tables.py table2 multirun/table2_gap/<budget>      [--out experiments/results]
+                                 [--label '{reward} (paper protocol, {frames_m})']
 
 Each run directory of a sweep holds .hydra/config.yaml (reward, seed, budget) and eval-<env>.json (from training's
 after-training evaluation or `python -m wbc.evaluate`); `<sweep>/scripted/eval-<env>.json` holds the scripted
@@ -19,6 +20,7 @@ import statistics
 from pathlib import Path
 
 import yaml
+from omegaconf import OmegaConf
 
 from wbc.paper import PAPER, PAPER_BUDGET
 from wbc.runlog import iteration_seconds
@@ -32,6 +34,10 @@ def load_runs(sweep: Path) -> tuple[list[dict], list[str]]:
             missing.append(f"{d.name}: no .hydra/config.yaml")
             continue
         cfg = yaml.safe_load(cfg_path.read_text())
+        try:  # Hydra stores the config unresolved (`frames: ${env.paper.frames}` in the paper budgets)
+            cfg = OmegaConf.to_container(OmegaConf.create(cfg), resolve=True)
+        except Exception:  # noqa: BLE001 - an interpolation this script cannot resolve: keep the raw values
+            pass
         evals = {}
         for f in sorted(d.glob("eval-*.json")):
             e = json.loads(f.read_text())
@@ -70,7 +76,9 @@ def _per_run(runs: list[dict], columns: list[tuple[str, str]], headers: list[str
             cells.append("–" if c is None else f"{100 * c['success_rate']:.0f}% [{100 * c['wilson95'][0]:.0f}, "
                                                f"{100 * c['wilson95'][1]:.0f}]")
         wall = "–" if r["wall_h"] is None else f"{r['wall_h']:.1f}"
-        md.append(f"| {r['dir']} | {r['seed']} | {r['frames']:,} | {wall} | " + " | ".join(cells) + " |")
+        frames = f"{r['frames']:,}" if not isinstance(r["target_frames"], int) or r["frames"] >= r["target_frames"] else \
+            f"{r['frames']:,} of {r['target_frames']:,} (stopped)"
+        md.append(f"| {r['dir']} | {r['seed']} | {frames} | {wall} | " + " | ".join(cells) + " |")
     return md
 
 
@@ -95,7 +103,9 @@ def _fmt(vals: list[float]) -> str:
     return f"{100 * m:.0f}% ± {100 * sd:.0f}" if len(vals) > 1 else f"{100 * m:.0f}%"
 
 
-def build(kind: str, sweep: Path) -> tuple[str, list[dict], dict]:
+def build(kind: str, sweep: Path, method_label: str | None = None) -> tuple[str, list[dict], dict]:
+    """`method_label`: the method column's format for learned rows, with {reward}, {agent}, {budget} and {frames_m}
+    (default: `{reward}` for the paper's agent, `{reward} ({agent})` for others)."""
     runs, missing = load_runs(sweep)
     if kind == "table1":
         tols = sorted({t for r in runs for e in r["evals"].values() for t in e["tolerances"]}, reverse=True) \
@@ -112,7 +122,12 @@ def build(kind: str, sweep: Path) -> tuple[str, list[dict], dict]:
         or [("baseline", "ppo"), ("clamp", "ppo")]
     for reward, agent in groups:
         mine = [r for r in runs if (r["reward"], r["agent"]) == (reward, agent)]
-        name = reward if agent == "ppo" else f"{reward} ({agent})"
+        if method_label is not None:
+            frames_m = "/".join(sorted({f"{r['frames'] / 1e6:.1f}M" for r in mine}))
+            name = method_label.format(reward=reward, agent=agent, budget="/".join(sorted({r["budget"] for r in mine})),
+                                frames_m=frames_m)
+        else:
+            name = reward if agent == "ppo" else f"{reward} ({agent})"
         for mode, label in (("sampled", name), ("greedy", f"{name} (greedy)")):
             cells = _cells(kind, [r["evals"] for r in mine], mode, columns)
             seeds = sorted(r["seed"] for r in mine)
@@ -169,10 +184,18 @@ def main() -> None:
     ap.add_argument("kind", choices=["table1", "table2"])
     ap.add_argument("sweep", type=Path)
     ap.add_argument("--out", type=Path, default=Path("experiments/results"))
+    ap.add_argument("--label", default=None,
+                    help="method name of learned rows, e.g. '{reward} (paper protocol, {frames_m})'; fields: reward, "
+                         "agent, budget, frames_m")
     args = ap.parse_args()
     if not args.sweep.is_dir():
         ap.error(f"sweep directory {args.sweep} does not exist")
-    md, rows, info = build(args.kind, args.sweep)
+    if args.label is not None:
+        try:
+            args.label.format(reward="", agent="", budget="", frames_m="")
+        except (KeyError, IndexError, ValueError) as e:
+            ap.error(f"--label {args.label!r}: unknown or malformed field ({e})")
+    md, rows, info = build(args.kind, args.sweep, args.label)
     budget = "-".join(info["budgets"])
     args.out.mkdir(parents=True, exist_ok=True)
     md_path = args.out / f"{args.kind}_{budget}.md"

@@ -6,3 +6,7 @@ PAPER = {  # Tables I and II; None = "fail"
     "table2": {"baseline": {"gap": None, "gap_test": None}, "clamp": {"gap": 0.81, "gap_test": 0.76}},
 }
 PAPER_BUDGET = {"table1": "60M frames, 32 workers", "table2": "30M frames, 16 workers"}
+# Fig. 6 (left), as the text states it (SPEC §8.3; the figure's data are not published): the ADR tolerance each reward
+# reached and when, in the paper's Corridor-env training of 60M frames. (frames, tolerance_m, what the text says)
+PAPER_FIG6 = {"clamp": (40e6, 0.05, "0.05 m about 20M frames before the end of 60M"),
+              "baseline": (60e6, 0.1, "only 0.1 m at 60M")}

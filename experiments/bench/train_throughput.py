@@ -48,6 +48,8 @@ AGENT = {"lr": 2.5e-4, "adam_eps": 1e-5, "clip_epsilon": 0.2, "clip_value": Fals
 ENV_IDS = ("wbc/Gap-v0", "wbc/Corridor-v0")
 DEFAULT_E2E = ("old=budget=laptop agent.precision=fp32@old", "new=budget=laptop",
                "new-learner-1-thread=budget=laptop budget.learner_threads=1",
+               "new-pytorch-scan-inference=budget=laptop agent.fused_scan_inference=false",
+               "paper_cpu=budget=paper_cpu",
                "new-4096-frame-batches=budget=laptop budget.sims_per_worker=16 budget.minibatches=8",
                "ppo_fast-old=agent=ppo_fast budget=compare agent.precision=fp32@old",
                "ppo_fast-new=agent=ppo_fast budget=compare")
@@ -221,7 +223,8 @@ def markdown(out: dict) -> str:
             f"{v:.2f}x" if "over" in k else f"{v:.0f}" for k, v in e.items() if k != "single") + " |")
     lines += ["", "### Collector frames/s (TorchRL, the paper network's policy, 128 steps per sim)", "",
               "| workers x sims | frames/s |", "|---|---|"]
-    lines += [f"| {k} | {v:.0f} |" for k, v in r["collector_frames_per_s"].items()]
+    lines += [f"| {k} | {v:.2f}x |" if k.endswith("_over_pytorch") else f"| {k} | {v:.0f} |"
+              for k, v in r["collector_frames_per_s"].items()]
     lr_ = r["learner_samples_per_s"]
     lines += ["", f"### Learner (paper network, one PPO epoch, minibatch {lr_['minibatch']})", "",
               f"fp32 {lr_['fp32']:.0f} samples/s, bf16 autocast {lr_['bf16']:.0f} ({lr_['bf16_over_fp32']:.2f}x, "
@@ -298,9 +301,18 @@ def main() -> None:
     ac = make_actor_critic(sim.obs_norm_low, sim.obs_norm_high)
     probe.close()
     col = {}
+    scan = ac.common_net.scan
     for layout in args.layouts:
         w, n = (int(v) for v in layout.split("x"))
-        col[layout] = med(collector_fps("wbc/Gap-v0", n, args.steps, w, ac.actor, 3) for _ in range(args.rounds))
+        rounds = []
+        for _ in range(args.rounds):  # the fused scan kernel (the default) and PyTorch's kernels, alternating
+            scan.fused_inference = False
+            unfused = collector_fps("wbc/Gap-v0", n, args.steps, w, ac.actor, 3)
+            scan.fused_inference = True
+            rounds.append((collector_fps("wbc/Gap-v0", n, args.steps, w, ac.actor, 3), unfused))
+        col[layout] = med(r[0] for r in rounds)
+        col[f"{layout}_pytorch_scan_kernels"] = med(r[1] for r in rounds)
+        col[f"{layout}_fused_over_pytorch"] = med(r[0] / r[1] for r in rounds)
     res["collector_frames_per_s"] = col
 
     # 3. learner: fp32 and bf16 rounds interleaved, so that both see the same machine load
@@ -342,7 +354,8 @@ def main() -> None:
                     print(f"skipping {name}: needs --old-tree", file=sys.stderr)
                     continue
                 e2e[name] = e2e_fps(overrides, args.e2e_iterations, args.old_tree if old else None, Path(tmp))
-        for a, b in (("new", "old"), ("new-4096-frame-batches", "old"), ("ppo_fast-new", "ppo_fast-old")):
+        for a, b in (("new", "old"), ("new-4096-frame-batches", "old"), ("ppo_fast-new", "ppo_fast-old"),
+                     ("new", "new-pytorch-scan-inference")):
             if a in e2e and b in e2e:
                 e2e[f"{a}_over_{b}"] = e2e[a]["fps"] / e2e[b]["fps"]
         res["end_to_end"] = e2e
@@ -357,7 +370,8 @@ def main() -> None:
         print(f"{env_id:16s} single {e['single']:7.0f} sim-steps/s | " + " | ".join(
             f"batched {n}: {e[f'batched_{n}']:7.0f} ({e[f'batched_{n}_over_single']:.1f}x)" for n in args.sims))
     for layout, v in col.items():
-        print(f"collector {layout:5s} {v:7.0f} frames/s")
+        print(f"collector {layout:5s} {v:7.2f}x" if layout.endswith("_over_pytorch") else
+              f"collector {layout:5s} {v:7.0f} frames/s")
     lr_ = res["learner_samples_per_s"]
     print(f"learner fp32 {lr_['fp32']:7.0f} | bf16 {lr_['bf16']:7.0f} samples/s ({lr_['bf16_over_fp32']:.2f}x, paired) | "
           f"bf16 on all threads {lr_['bf16_all_threads']:7.0f} ({lr_['bf16_all_threads_over_one']:.2f}x one)")

@@ -79,3 +79,27 @@ def test_plots_written(tmp_path):
     for f in files:
         assert f.is_file() and f.stat().st_size > 5000
     assert plots.running_mean([0.0, 1.0, 1.0]) == pytest.approx([0.0, 0.05, 0.0975])
+
+
+def test_table2_label_and_a_run_stopped_short_of_its_budget(tmp_path):
+    sweep = tmp_path / "sweep"
+    d = make_run(sweep, "clamp", 0, {"gap": {"0.05": 0.0}, "gap_test": {"0.05": 0.0}}, frames=15_052_800)
+    # as Hydra stores it: the budget's frames unresolved, pointing at the env's paper budget
+    (d / ".hydra" / "config.yaml").write_text(yaml.safe_dump(
+        {"reward": {"name": "clamp"}, "seed": 0, "env": {"paper": {"frames": 30_000_000}},
+         "budget": {"name": "paper_cpu", "frames": "${env.paper.frames}"}}))
+    md, rows, _ = tables.build("table2", sweep, method_label="{reward} (paper protocol, {frames_m})")
+    assert "| clamp (paper protocol, 15.1M) | 0% | 0% | 1 |" in md
+    assert "| clamp (paper protocol, 15.1M) (greedy) | 0% | 0% | 1 |" in md
+    assert "| clamp-s0 | 0 | 15,052,800 of 30,000,000 (stopped) |" in md
+    assert {r["method"] for r in rows} >= {"clamp (paper protocol, 15.1M)", "paper (clamp)"}
+
+
+def test_fig6_paper_marks(tmp_path):
+    sweep = tmp_path / "sweep"
+    make_run(sweep, "clamp", 0, {"gap": {"0.05": 0.5}})
+    out = tmp_path / "figs"
+    out.mkdir()
+    plain = plots.fig6(plots.find_runs([sweep]), out, "plain")[0]
+    marked = plots.fig6(plots.find_runs([sweep]), out, "marked", paper_marks=True)[0]
+    assert marked.is_file() and marked.read_bytes() != plain.read_bytes()
