@@ -60,8 +60,10 @@ def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed
     """The collector over the budget's workers; `sim_cfg`: the sims' config if already built (else from `cfg`)."""
     b = cfg["budget"]
     make = partial(make_batched_env, cfg["env"]["id"], b["sims_per_worker"], sim_cfg or env_cfg(cfg))
+    # device="cpu": the policy, the sims and the batches all live there (a CUDA learner copies its weights into the
+    # CPU policy); told so, TorchRL skips a device cast of the step's tensordict (+3-5 % collector frames/s, paired)
     common = dict(frames_per_batch=frames_per_batch, total_frames=total_frames, split_trajs=False,
-                  auto_register_policy_transforms=False)
+                  auto_register_policy_transforms=False, device="cpu")
     if b["num_workers"] == 1:
         collector = Collector(make(), policy, **common)
     else:
@@ -166,7 +168,6 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     ac = actor_critic_for(sim, agent)
     probe.close()
     actor_critic = ac.module.to(device)
-    actor = ac.actor
     loss_fn, gae = make_loss(ac, agent)
     optimizer = make_optimizer(loss_fn.parameters(), agent)
     reward_scaler = RewardScaler(agent["gamma"], agent["reward_clip"]) if agent["reward_norm"] == "running" else None
@@ -223,7 +224,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
         wandb_run = WandbRun(run_dir, cfg["run_name"], cfg, lg["project"], lg["group"], tags, run_id=wandb_id)
 
     # ---------------------------------------------------------------- collector (policy copy on the CPU)
-    policy = actor if device.type == "cpu" else copy.deepcopy(actor).cpu()
+    # the actor as plain tensor calls (ActorCritic.collector_policy: same outputs and random draws)
+    policy = ac.collector_policy if device.type == "cpu" else copy.deepcopy(ac.collector_policy).cpu()
     remaining = total_frames - frames
     if remaining <= 0:
         log.info("nothing left to train: %d of %d frames done", frames, total_frames)
@@ -286,8 +288,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
                     sums["grad_norm"] = sums.get("grad_norm", 0.0) + float(grad_norm)
             # the batch was learned from with the statistics it was collected with; the next one sees it too
             ac.obs_norm.update(batch["observation"])
-            if policy is not actor:
-                TensorDict.from_module(actor).data.to("cpu").to_module(policy)
+            if policy is not ac.collector_policy:
+                TensorDict.from_module(ac.collector_policy).data.to("cpu").to_module(policy)
             collector.update_policy_weights_()
             torch.set_num_threads(collect_threads)
             t_learned = time.perf_counter()

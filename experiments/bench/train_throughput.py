@@ -134,7 +134,8 @@ def env_single_tree(env_id: str, steps: int, tree: Path) -> float:
 # ------------------------------------------------------------------------------------------------ 2. collector
 def collector_fps(env_id: str, sims: int, steps: int, workers: int, policy, batches: int) -> float:
     make = partial(make_batched_env, env_id, sims, {})
-    kw = dict(frames_per_batch=workers * sims * steps, total_frames=-1, auto_register_policy_transforms=False)
+    kw = dict(frames_per_batch=workers * sims * steps, total_frames=-1, auto_register_policy_transforms=False,
+              device="cpu")  # as the trainer builds it
     if workers == 1:
         col = Collector(make(), policy, **kw)
     else:
@@ -223,7 +224,7 @@ def markdown(out: dict) -> str:
             f"{v:.2f}x" if "over" in k else f"{v:.0f}" for k, v in e.items() if k != "single") + " |")
     lines += ["", "### Collector frames/s (TorchRL, the paper network's policy, 128 steps per sim)", "",
               "| workers x sims | frames/s |", "|---|---|"]
-    lines += [f"| {k} | {v:.2f}x |" if k.endswith("_over_pytorch") else f"| {k} | {v:.0f} |"
+    lines += [f"| {k} | {v:.2f}x |" if "_over_" in k else f"| {k} | {v:.0f} |"
               for k, v in r["collector_frames_per_s"].items()]
     lr_ = r["learner_samples_per_s"]
     lines += ["", f"### Learner (paper network, one PPO epoch, minibatch {lr_['minibatch']})", "",
@@ -305,14 +306,19 @@ def main() -> None:
     for layout in args.layouts:
         w, n = (int(v) for v in layout.split("x"))
         rounds = []
-        for _ in range(args.rounds):  # the fused scan kernel (the default) and PyTorch's kernels, alternating
+        for _ in range(args.rounds):  # alternating: what the trainer runs (the actor as plain tensor calls, the
+            # fused scan kernel), the TensorDict actor with the fused kernel, and the TensorDict actor without it
+            new = collector_fps("wbc/Gap-v0", n, args.steps, w, ac.collector_policy, 3)
+            td_actor = collector_fps("wbc/Gap-v0", n, args.steps, w, ac.actor, 3)
             scan.fused_inference = False
             unfused = collector_fps("wbc/Gap-v0", n, args.steps, w, ac.actor, 3)
             scan.fused_inference = True
-            rounds.append((collector_fps("wbc/Gap-v0", n, args.steps, w, ac.actor, 3), unfused))
+            rounds.append((new, td_actor, unfused))
         col[layout] = med(r[0] for r in rounds)
-        col[f"{layout}_pytorch_scan_kernels"] = med(r[1] for r in rounds)
-        col[f"{layout}_fused_over_pytorch"] = med(r[0] / r[1] for r in rounds)
+        col[f"{layout}_tensordict_actor"] = med(r[1] for r in rounds)
+        col[f"{layout}_tensordict_actor_pytorch_scan_kernels"] = med(r[2] for r in rounds)
+        col[f"{layout}_plain_over_tensordict_actor"] = med(r[0] / r[1] for r in rounds)
+        col[f"{layout}_fused_over_pytorch"] = med(r[1] / r[2] for r in rounds)
     res["collector_frames_per_s"] = col
 
     # 3. learner: fp32 and bf16 rounds interleaved, so that both see the same machine load
@@ -370,7 +376,7 @@ def main() -> None:
         print(f"{env_id:16s} single {e['single']:7.0f} sim-steps/s | " + " | ".join(
             f"batched {n}: {e[f'batched_{n}']:7.0f} ({e[f'batched_{n}_over_single']:.1f}x)" for n in args.sims))
     for layout, v in col.items():
-        print(f"collector {layout:5s} {v:7.2f}x" if layout.endswith("_over_pytorch") else
+        print(f"collector {layout:5s} {v:7.2f}x" if "_over_" in layout else
               f"collector {layout:5s} {v:7.0f} frames/s")
     lr_ = res["learner_samples_per_s"]
     print(f"learner fp32 {lr_['fp32']:7.0f} | bf16 {lr_['bf16']:7.0f} samples/s ({lr_['bf16_over_fp32']:.2f}x, paired) | "

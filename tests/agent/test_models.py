@@ -1,3 +1,4 @@
+import contextlib
 import math
 
 import pytest
@@ -124,3 +125,25 @@ def test_scan_block_channels_last_layout_is_the_reference_arithmetic():
     assert (fast16 - ref16).abs().max() <= 0.02 * ref.abs().max()
     # a batch of one (the gym env's policy) and an odd batch go through the same reshape
     torch.testing.assert_close(block(scan[:1]), ref[:1], rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("net", ["paper", "mlp"])
+@pytest.mark.parametrize("mode", [None, ExplorationType.RANDOM, ExplorationType.DETERMINISTIC])
+def test_collector_policy_equals_the_actor(net, mode):
+    torch.manual_seed(0)
+    ac = make_actor_critic(-torch.ones(412), torch.ones(412), net=net)
+    obs = torch.rand(16, 412) * 2 - 1
+    outs = []
+    for policy in (ac.actor, ac.collector_policy):
+        torch.manual_seed(7)  # the same random draws for both
+        with torch.no_grad(), (set_exploration_type(mode) if mode is not None else contextlib.nullcontext()):
+            outs.append(policy(TensorDict({"observation": obs.clone()}, batch_size=[16])))
+    ref, fast = outs
+    for key in ("logits", "action", "action_log_prob"):
+        assert torch.equal(ref[key], fast[key]), key
+    if mode is ExplorationType.RANDOM:
+        torch.manual_seed(8)
+        with torch.no_grad(), set_exploration_type(mode):
+            other = ac.collector_policy(TensorDict({"observation": obs.clone()}, batch_size=[16]))
+        assert not torch.equal(other["action"], fast["action"])  # it really samples
+    assert set(ac.collector_policy.out_keys) <= set(ac.actor.out_keys)

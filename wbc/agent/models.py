@@ -19,7 +19,8 @@ import math
 from dataclasses import dataclass
 
 import torch
-from tensordict.nn import TensorDictModule
+from tensordict.nn import TensorDictModule, TensorDictModuleBase
+from tensordict.nn.probabilistic import InteractionType, interaction_type
 from torch import distributions as D
 from torch import nn
 from torch.nn import functional as F
@@ -250,6 +251,36 @@ class MultiCategorical(D.Independent):
         return self.deterministic_sample
 
 
+class SamplingPolicy(TensorDictModuleBase):
+    """The collector's policy: "observation" -> "logits", "action", "action_log_prob", computed as
+    `ActorCritic.actor` computes them (the same modules, the same distribution, the same random draws in the same
+    order; tests/agent/test_models.py holds them equal) but as plain tensor calls: the actor's nested TensorDict
+    modules cost more per step than the network itself at the collector's batch sizes. It does not write "hidden",
+    which the loss recomputes anyway."""
+
+    def __init__(self, common_net: nn.Module, policy_net: nn.Module, default: InteractionType) -> None:
+        super().__init__()
+        self.common_net, self.policy_net = common_net, policy_net
+        self.default_interaction_type = default
+        self.in_keys = ["observation"]
+        self.out_keys = ["logits", "action", "action_log_prob"]
+
+    def forward(self, tensordict):
+        logits = self.policy_net(self.common_net(tensordict.get("observation")))
+        dist = MultiCategorical(logits)
+        kind = interaction_type() or self.default_interaction_type
+        if kind is InteractionType.RANDOM:
+            action = dist.sample()
+        elif kind in (InteractionType.DETERMINISTIC, InteractionType.MODE):
+            action = dist.deterministic_sample
+        else:
+            raise ValueError(f"SamplingPolicy: interaction type {kind} is not defined for categorical actions")
+        tensordict.set("logits", logits)
+        tensordict.set("action", action)
+        tensordict.set("action_log_prob", dist.log_prob(action))
+        return tensordict
+
+
 @dataclass
 class ActorCritic:
     """The modules of one actor-critic.
@@ -268,9 +299,18 @@ class ActorCritic:
     obs_norm: nn.Module
     common_net: nn.Module
     policy_net: nn.Module
+    _collector_policy: SamplingPolicy | None = None
 
     def parameters(self):
         return self.module.parameters()
+
+    @property
+    def collector_policy(self) -> SamplingPolicy:
+        """The actor as plain tensor calls, for the collector (same outputs and random draws as `actor`)."""
+        if self._collector_policy is None:
+            prob = self.actor.module[-1]  # the ProbabilisticTensorDictModule over "logits"
+            self._collector_policy = SamplingPolicy(self.common_net, self.policy_net, prob.default_interaction_type)
+        return self._collector_policy
 
     def logits(self, obs: torch.Tensor) -> torch.Tensor:
         """obs [N, 412] -> logits [N, dims, bins] straight through the nn modules (no TensorDict per step)."""

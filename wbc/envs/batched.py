@@ -89,7 +89,7 @@ class BatchedWBCEnv(EnvBase):
                            "length": torch.as_tensor(length, dtype=torch.int64).view(n, 1),
                            "success": torch.as_tensor(success, dtype=torch.bool).view(n, 1),
                            "termination": torch.as_tensor(term, dtype=torch.int64).view(n, 1),
-                           "terms": torch.as_tensor(terms, dtype=torch.float32)}, batch_size=[n])
+                           "terms": torch.as_tensor(terms, dtype=torch.float32)}, batch_size=[n], device=self.device)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         n = len(self.sims)
@@ -106,7 +106,8 @@ class BatchedWBCEnv(EnvBase):
         done = torch.zeros((n, 1), dtype=torch.bool)
         return TensorDict({"observation": torch.from_numpy(self._obs.copy()),
                            "episode": self._episode_td(zeros, zeros, zeros, zeros, np.zeros_like(self._terms), zeros),
-                           "done": done, "terminated": done.clone(), "truncated": done.clone()}, batch_size=[n])
+                           "done": done, "terminated": done.clone(), "truncated": done.clone()}, batch_size=[n],
+                          device=self.device)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         n = len(self.sims)
@@ -128,7 +129,8 @@ class BatchedWBCEnv(EnvBase):
                            "reward": torch.from_numpy(reward.astype(np.float32)).view(n, 1),
                            "episode": self._episode_td(ep_ret, ep_len, ep_succ, ep_term, ep_terms, ep_tol),
                            "done": done, "terminated": torch.from_numpy(term).view(n, 1),
-                           "truncated": torch.from_numpy(trunc).view(n, 1)}, batch_size=[n])
+                           "truncated": torch.from_numpy(trunc).view(n, 1)}, batch_size=[n],
+                          device=self.device)  # on the env's device: TorchRL would copy it there otherwise
 
     def close(self, *, raise_if_closed: bool = True) -> None:
         for s in self.sims:
