@@ -244,6 +244,10 @@ def _train(cfg: dict, run_dir: Path) -> dict:
         _push(collector, "set_start_fraction", starts.fraction, budget["num_workers"])
     buffer = ReplayBuffer(storage=LazyTensorStorage(frames_per_batch, device=device),
                           sampler=SamplerWithoutReplacement(), batch_size=minibatch_size)
+    # what ClipPPOLoss reads from a minibatch: the buffer holds only these (a missing one fails the loss loudly);
+    # carrying the whole batch ("next", episode statistics) made sampling 2.5x slower (1.2 vs 0.46 ms of 512)
+    tk = loss_fn.tensor_keys
+    loss_keys = [*ac.actor.in_keys, tk.action, tk.sample_log_prob, tk.advantage, tk.value_target, tk.value]
     log.info("training %s: %d frames, %d sims, %d frames per batch, %d epochs x %d minibatches, device %s",
              cfg["run_name"], total_frames, num_sims, frames_per_batch, epochs, minibatches, device)
     bar = tqdm(total=total_frames, initial=frames, unit="frame", disable=not cfg.get("progress", True),
@@ -272,7 +276,7 @@ def _train(cfg: dict, run_dir: Path) -> dict:
                     with torch.no_grad():
                         gae(batch)
                     buffer.empty()
-                    buffer.extend(batch.reshape(-1))
+                    buffer.extend(batch.reshape(-1).select(*loss_keys))
                 for _ in range(minibatches):
                     with learner_precision():
                         out = loss_fn(buffer.sample())
