@@ -1,12 +1,13 @@
 """Figures from finished runs: the paper's Fig. 6 and success rate against tolerance (Table I).
 
     python experiments/plots.py <run_or_sweep_dir> [more dirs ...] [--out experiments/results] [--name tag]
-                                [--paper-marks]
+                                [--paper-marks] [--diagnostics]
 
 - fig6_left_<name>.png: ADR tolerance against training frames, both rewards, every seed; `--paper-marks` adds the
   paper's milestones as its text gives them (clamp 0.05 m at ~40M, baseline 0.1 m at 60M; Corridor-env, 60M frames).
 - fig6_right_<name>.png: episode return against the frame the episode ended at, running mean with factor 0.95
   (from each run's episodes.csv; runs without one fall back to per-iteration mean returns from metrics.csv).
+- diagnostics_<name>.png (`--diagnostics`): policy entropy per update and the episodes' endings per window of frames.
 - success_vs_tolerance_<name>.png: success rate against tolerance from eval-corridor.json (Table I), if present.
 A directory counts as a run if it has metrics.csv; otherwise its sub-directories are searched.
 """
@@ -102,6 +103,52 @@ def fig6(runs: list[Path], out: Path, name: str, paper_marks: bool = False) -> l
     return [left, right]
 
 
+def diagnostics(runs: list[Path], out: Path, name: str, window: int = 500_000) -> Path:
+    """diagnostics_<name>.png: policy entropy per PPO update (top) and how episodes ended, as fractions of the
+    episodes that ended in each `window` of frames (one panel per run, from episodes.csv's `termination`)."""
+    fig, axes = plt.subplots(1 + len(runs), 1, figsize=(7, 2.6 * (1 + len(runs))), sharex=True)
+    ax = axes[0]
+    for run in runs:
+        reward, seed = _label(run)
+        rows = [r for r in _read(run / "metrics.csv") if r.get("train/entropy")]
+        ax.plot([float(r["frames"]) for r in rows], [float(r["train/entropy"]) for r in rows],
+                color=COLOURS.get(reward), label=f"{reward} {seed}", lw=0.8)
+    ax.set_ylabel("policy entropy (nats)")
+    ax.set_title("policy entropy and episode endings")
+    ax.legend(fontsize=8)
+    colours = {"success": "tab:green", "collision": "tab:red", "joint_limit": "tab:purple", "timeout": "tab:grey"}
+    for ax, run in zip(axes[1:], runs):
+        reward, seed = _label(run)
+        eps = _read(run / "episodes.csv") if (run / "episodes.csv").is_file() else []
+        eps = [e for e in eps if e.get("termination")]
+        if not eps:
+            ax.set_title(f"{reward} {seed}: no episodes.csv with terminations")
+            continue
+        last = max(int(float(e["frame"])) for e in eps)
+        edges = list(range(0, last + window, window))
+        kinds = sorted({e["termination"] for e in eps}, key=lambda k: list(colours).index(k) if k in colours else 9)
+        counts = {k: [0] * (len(edges) - 1) for k in kinds}
+        for e in eps:
+            i = min(int(float(e["frame"])) // window, len(edges) - 2)
+            counts[e["termination"]][i] += 1
+        totals = [sum(counts[k][i] for k in kinds) or 1 for i in range(len(edges) - 1)]
+        mids = [(a + b) / 2 for a, b in zip(edges[:-1], edges[1:])]
+        bottom = [0.0] * len(mids)
+        for k in kinds:
+            frac = [c / t for c, t in zip(counts[k], totals)]
+            ax.bar(mids, frac, width=window * 0.9, bottom=bottom, color=colours.get(k), label=k)
+            bottom = [b + f for b, f in zip(bottom, frac)]
+        ax.set_ylabel("fraction of episodes")
+        ax.set_title(f"{reward} {seed}: how episodes ended, per {window / 1e6:g}M frames", fontsize=9)
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("training frames")
+    fig.tight_layout()
+    path = out / f"diagnostics_{name}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def success_vs_tolerance(runs: list[Path], out: Path, name: str) -> Path | None:
     """Success rate against tolerance from each run's eval-corridor.json (sampled actions, 95 % Wilson bars), the
     scripted controller where `<sweep>/scripted/eval-corridor.json` exists, and the paper's Table I (dashed)."""
@@ -145,12 +192,16 @@ def main() -> None:
     ap.add_argument("--name", default="runs")
     ap.add_argument("--paper-marks", action="store_true",
                     help="mark on Fig. 6 (left) the tolerance each reward reached in the paper and when (its text)")
+    ap.add_argument("--diagnostics", action="store_true",
+                    help="also diagnostics_<name>.png: policy entropy and how episodes ended, against frames")
     args = ap.parse_args()
     runs = find_runs(args.paths)
     if not runs:
         ap.error(f"no run (a directory with metrics.csv) under {', '.join(map(str, args.paths))}")
     args.out.mkdir(parents=True, exist_ok=True)
     written = fig6(runs, args.out, args.name, paper_marks=args.paper_marks)
+    if args.diagnostics:
+        written.append(diagnostics(runs, args.out, args.name))
     extra = success_vs_tolerance(runs, args.out, args.name)
     for p in written + ([extra] if extra else []):
         print(f"wrote {p}")

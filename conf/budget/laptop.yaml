@@ -8,7 +8,8 @@
 # network, bf16 learner on both cores): 2 x 8 x 128 -> 1,755 frames/s (collect 0.47 s, learn 0.65 s per 2,048-frame
 # batch; the code before issue 9: 905); 2 x 16 x 128 with 8 minibatches (same minibatch size and Adam steps per
 # frame) -> 2,182, but it halves the policy updates per frame, which changes what is learned; the split stays 2 x 8.
-# Session 7 (fused scan kernel for the collector's policy, same conditions): 2 x 8 x 128 -> 2,155 frames/s.
+# Session 7 (fused scan kernel and the plain-tensor actor in the collector, same conditions): 2 x 8 x 128 -> 2,269
+# frames/s (collect 0.34 s, learn 0.54 s).
 name: laptop
 frames: 1200000
 num_workers: 2

@@ -103,3 +103,14 @@ def test_fig6_paper_marks(tmp_path):
     plain = plots.fig6(plots.find_runs([sweep]), out, "plain")[0]
     marked = plots.fig6(plots.find_runs([sweep]), out, "marked", paper_marks=True)[0]
     assert marked.is_file() and marked.read_bytes() != plain.read_bytes()
+
+
+def test_diagnostics_figure(tmp_path):
+    sweep = tmp_path / "sweep"
+    d = make_run(sweep, "clamp", 0, {"gap": {"0.05": 0.5}})
+    (d / "metrics.csv").write_text("iteration,frames,adr/tolerance,train/entropy\n1,1024,0.5,8.0\n2,2048,0.5,7.5\n")
+    (d / "episodes.csv").write_text("frame,return,termination\n100,-20,collision\n900,-10,timeout\n2000,3,success\n")
+    out = tmp_path / "figs"
+    out.mkdir()
+    path = plots.diagnostics(plots.find_runs([sweep]), out, "t", window=1000)
+    assert path.name == "diagnostics_t.png" and path.stat().st_size > 5000
