@@ -1,6 +1,6 @@
 hydra:
   run:
-    dir: outputs/paper_protocol/baseline-s0
+    dir: experiments/results/paper_protocol/baseline-s0
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.override_dirname}
@@ -110,7 +110,7 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
-    - hydra.run.dir=outputs/paper_protocol/baseline-s0
+    - hydra.run.dir=experiments/results/paper_protocol/baseline-s0
     - hydra.mode=RUN
     task:
     - +experiment=paper_protocol_gap
@@ -145,7 +145,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/outputs/paper_protocol/baseline-s0
+    output_dir: /work/main/experiments/results/paper_protocol/baseline-s0
     choices:
       experiment: paper_protocol_gap
       logger: wandb

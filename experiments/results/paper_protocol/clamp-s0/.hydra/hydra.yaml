@@ -1,6 +1,6 @@
 hydra:
   run:
-    dir: outputs/paper_protocol/clamp-s0
+    dir: experiments/results/paper_protocol/clamp-s0
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.override_dirname}
@@ -110,17 +110,18 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
-    - hydra.run.dir=outputs/paper_protocol/clamp-s0
+    - hydra.run.dir=experiments/results/paper_protocol/clamp-s0
     - hydra.mode=RUN
     task:
     - +experiment=paper_protocol_gap
     - reward=clamp
     - seed=0
     - progress=false
+    - budget.learner_threads=2
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=paper_protocol_gap,progress=false,reward=clamp,seed=0
+    override_dirname: +experiment=paper_protocol_gap,budget.learner_threads=2,progress=false,reward=clamp,seed=0
     id: ???
     num: ???
     config_name: config
@@ -145,7 +146,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/outputs/paper_protocol/clamp-s0
+    output_dir: /work/main/experiments/results/paper_protocol/clamp-s0
     choices:
       experiment: paper_protocol_gap
       logger: wandb
