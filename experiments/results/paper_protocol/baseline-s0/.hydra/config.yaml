@@ -80,6 +80,7 @@ agent:
   reward_norm: none
   reward_clip: 10.0
   precision: auto
+  fused_scan_inference: true
 budget:
   name: paper_cpu
   frames: ${env.paper.frames}
@@ -89,7 +90,7 @@ budget:
   epochs: 4
   minibatches: 4
   eval_episodes: 100
-  learner_threads: 1
+  learner_threads: 2
 logger:
   wandb: false
   project: wbc

@@ -117,10 +117,11 @@ hydra:
     - reward=baseline
     - seed=0
     - progress=false
+    - budget.learner_threads=2
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=paper_protocol_gap,progress=false,reward=baseline,seed=0
+    override_dirname: +experiment=paper_protocol_gap,budget.learner_threads=2,progress=false,reward=baseline,seed=0
     id: ???
     num: ???
     config_name: config

@@ -2,3 +2,4 @@
 - reward=baseline
 - seed=0
 - progress=false
+- budget.learner_threads=2
