@@ -79,7 +79,7 @@ class ScanBlock(nn.Module):
         self.conv = nn.Sequential(*layers, nn.Flatten())
         self.dense = _mlp([ch * length, *cfg.scan_dense], cfg.leaky_slope)
         self.out_dim = cfg.scan_dense[-1]
-        self.table, self.n_acts, _ = layer_table(self.conv, N_SCAN)
+        self.table, self.n_acts = layer_table(self.conv, N_SCAN)
         self.slope = leaky_slope(self.conv)
         self.fused_inference = True  # without autograd on CPU, the conv stack runs as one fused kernel
 
@@ -299,18 +299,10 @@ class ActorCritic:
     obs_norm: nn.Module
     common_net: nn.Module
     policy_net: nn.Module
-    _collector_policy: SamplingPolicy | None = None
+    collector_policy: SamplingPolicy  # the actor as plain tensor calls (same outputs and random draws as `actor`)
 
     def parameters(self):
         return self.module.parameters()
-
-    @property
-    def collector_policy(self) -> SamplingPolicy:
-        """The actor as plain tensor calls, for the collector (same outputs and random draws as `actor`)."""
-        if self._collector_policy is None:
-            prob = self.actor.module[-1]  # the ProbabilisticTensorDictModule over "logits"
-            self._collector_policy = SamplingPolicy(self.common_net, self.policy_net, prob.default_interaction_type)
-        return self._collector_policy
 
     def logits(self, obs: torch.Tensor) -> torch.Tensor:
         """obs [N, 412] -> logits [N, dims, bins] straight through the nn modules (no TensorDict per step)."""
@@ -354,8 +346,11 @@ def make_actor_critic(obs_low, obs_high, n_dims: int = 5, n_bins: int = 5, cfg: 
                                 in_keys=["logits"], distribution_class=MultiCategorical, return_log_prob=True)
     value = ValueOperator(Float32Out(value_mlp), in_keys=["hidden"])
     module = ActorValueOperator(common, policy, value)
-    return ActorCritic(module, module.get_policy_operator(), module.get_value_operator(),
-                       ValueOperator(module.get_value_head().module, in_keys=["hidden"]), norm, common_net, policy_net)
+    actor = module.get_policy_operator()
+    sampling = SamplingPolicy(common_net, policy_net, policy.default_interaction_type)
+    return ActorCritic(module, actor, module.get_value_operator(),
+                       ValueOperator(module.get_value_head().module, in_keys=["hidden"]), norm, common_net, policy_net,
+                       sampling)
 
 
 def actor_critic_for(sim, agent: dict) -> ActorCritic:

@@ -30,8 +30,8 @@ CONV, POOL = 0, 1
 KIND, CIN, LIN, COUT, LOUT, K, WOFF, BOFF, AIN, AOUT = range(10)
 
 
-def layer_table(conv: nn.Sequential, length: int) -> tuple[np.ndarray, int, int]:
-    """(table [n_layers, 10] int64, activation scratch size, parameter count) for a Conv1d / LeakyReLU /
+def layer_table(conv: nn.Sequential, length: int) -> tuple[np.ndarray, int]:
+    """(table [n_layers, 10] int64, activation scratch size) for a Conv1d / LeakyReLU /
     MaxPool1d stack on scans of `length` rays. Every Conv1d must be followed by the LeakyReLU (the reference's
     layout); anything else is rejected here rather than computed wrongly."""
     mods = [m for m in conv if not isinstance(m, nn.Flatten)]
@@ -62,7 +62,7 @@ def layer_table(conv: nn.Sequential, length: int) -> tuple[np.ndarray, int, int]
             raise ValueError(f"fused scan kernel: unsupported layer {type(m).__name__}")
         aoff += ch * ln
         ch, ln = out, lout
-    return np.asarray(rows, dtype=np.int64), aoff + ch * ln, woff
+    return np.asarray(rows, dtype=np.int64), aoff + ch * ln
 
 
 @numba.njit(cache=True, fastmath=True, nogil=True)
