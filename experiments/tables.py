@@ -3,12 +3,17 @@
     python experiments/tables.py table1 multirun/table1_corridor/<budget> [--out experiments/results]
     python experiments/tables.py table2 multirun/table2_gap/<budget>      [--out experiments/results]
                                  [--label '{reward} (paper protocol, {frames_m})']
+    python experiments/tables.py segments experiments/results/paper_protocol   [--out experiments/results]
 
 Each run directory of a sweep holds .hydra/config.yaml (reward, seed, budget) and eval-<env>.json (from training's
 after-training evaluation or `python -m wbc.evaluate`); `<sweep>/scripted/eval-<env>.json` holds the scripted
 controller. Rows: one per method (learned policies with sampled actions, the primary figure as in the reference
 code, and greedy actions), the scripted controller and the paper's published numbers. A cell is the mean success
 rate over seeds with its spread (sample std; min-max in the CSV). Runs without an eval file are listed as missing.
+
+`segments`: for every run of the directory (finished or not) the stretches of training in its segments.csv, each
+with its frames, iterations, summed iteration time, median frames/s and the machine and learner precision it ran
+on: where a run continued over several sessions and machines, this says which figures came from where.
 """
 
 from __future__ import annotations
@@ -179,9 +184,44 @@ def build(kind: str, sweep: Path, method_label: str | None = None) -> tuple[str,
     return "\n".join(md) + "\n", rows_csv, info
 
 
+def segments_table(sweep: Path) -> tuple[str, list[dict]]:
+    """Markdown and rows: one row per stretch of training of each run under `sweep` that has a segments.csv."""
+    rows = []
+    for d in sorted(p for p in sweep.iterdir() if (p / "segments.csv").is_file() and (p / "metrics.csv").is_file()):
+        with open(d / "segments.csv", newline="") as f:
+            segs = list(csv.DictReader(f))
+        with open(d / "metrics.csv", newline="") as f:
+            its = [r for r in csv.DictReader(f) if r.get("time/collect_s")]
+        for k, seg in enumerate(segs):
+            lo = int(seg["iteration"])
+            hi = int(segs[k + 1]["iteration"]) if k + 1 < len(segs) else None
+            part = [r for r in its if int(r["iteration"]) > lo and (hi is None or int(r["iteration"]) <= hi)]
+            if not part:
+                continue
+            rows.append({"run": d.name, "started_at": seg["started_at"], "kind": seg["kind"],
+                         "frames_from": int(seg["frames"]), "frames_to": int(part[-1]["frames"]),
+                         "iterations": len(part), "hours": sum(iteration_seconds(r) for r in part) / 3600,
+                         "median_fps": statistics.median(float(r["time/fps"]) for r in part),
+                         "cpu": seg.get("cpu", ""), "cores": seg.get("cores", ""), "isa": seg.get("isa", ""),
+                         "precision": seg.get("precision", ""), "learner_threads": seg.get("learner_threads", ""),
+                         "code": seg.get("code", "")})
+    lines = [f"# Stretches of training: `python experiments/tables.py segments {sweep}`", "",
+             "Hours: the sum of the stretch's iteration times (collect + learn + logging; a run stopped with SIGSTOP "
+             "inside an iteration counts that wait too). Frames/s: the median over the stretch's iterations.", "",
+             "| run | started (UTC) | kind | frames | iterations | hours | median frames/s | CPU | cores | ISA | "
+             "learner | code |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        threads = f", {r['learner_threads']} threads" if r["learner_threads"] else ""
+        lines.append(f"| {r['run']} | {r['started_at'][:16].replace('T', ' ')} | {r['kind']} | "
+                     f"{r['frames_from']:,}-{r['frames_to']:,} | {r['iterations']} | {r['hours']:.2f} | "
+                     f"{r['median_fps']:.0f} | {r['cpu']} | {r['cores'] or '-'} | {r['isa'] or '-'} | "
+                     f"{r['precision'] or '-'}{threads} | {r['code'] or '-'} |")
+    return "\n".join(lines) + "\n", rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("kind", choices=["table1", "table2"])
+    ap.add_argument("kind", choices=["table1", "table2", "segments"])
     ap.add_argument("sweep", type=Path)
     ap.add_argument("--out", type=Path, default=Path("experiments/results"))
     ap.add_argument("--label", default=None,
@@ -195,12 +235,18 @@ def main() -> None:
             args.label.format(reward="", agent="", budget="", frames_m="")
         except (KeyError, IndexError, ValueError) as e:
             ap.error(f"--label {args.label!r}: unknown or malformed field ({e})")
-    md, rows, info = build(args.kind, args.sweep, args.label)
-    budget = "-".join(info["budgets"])
+    if args.kind == "segments":
+        md, rows = segments_table(args.sweep)
+        if not rows:
+            ap.error(f"no run under {args.sweep} has a segments.csv with iterations in its metrics.csv")
+        name = f"segments_{args.sweep.name}"
+    else:
+        md, rows, info = build(args.kind, args.sweep, args.label)
+        name = f"{args.kind}_{'-'.join(info['budgets'])}"
     args.out.mkdir(parents=True, exist_ok=True)
-    md_path = args.out / f"{args.kind}_{budget}.md"
+    md_path = args.out / f"{name}.md"
     md_path.write_text(md)
-    with open(args.out / f"{args.kind}_{budget}.csv", "w", newline="") as f:
+    with open(md_path.with_suffix(".csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)

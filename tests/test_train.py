@@ -86,6 +86,14 @@ def test_sigkill_then_resume_continues_to_the_same_budget(tmp_path):
     assert list((d / ".hydra").glob("resume-*"))  # the original .hydra/config.yaml was not overwritten
     # checkpoint_keep=2: only the two newest numbered checkpoints are left
     assert sorted(p.name for p in (d / "checkpoints").glob("iter_*.pt")) == ["iter_000006.pt", "iter_000008.pt"]
+    # segments.csv: the first stretch and the resumed one, each with the machine and the learner's precision
+    with open(d / "segments.csv", newline="") as f:
+        seg = list(csv.DictReader(f))
+    assert [(int(s["iteration"]), int(s["frames"]), s["kind"]) for s in seg] == [
+        (0, 0, "start"), (before["iteration"], before["frames"], "resume")]
+    for s in seg:
+        assert s["cpu"] and int(s["cores"]) >= 1 and s["torch"] == torch.__version__ and s["code"]
+        assert s["precision"] in ("fp32", "bf16") and s["device"] == "cpu"
 
 
 def test_same_seed_same_metrics(tmp_path):
@@ -160,6 +168,8 @@ def test_fork_continues_another_runs_checkpoint_with_a_new_adr(tmp_path):
     a, b = rows(src), rows(dst)
     assert [int(x["iteration"]) for x in b] == [1, 2, 3, 4] and int(b[-1]["frames"]) == 2048
     assert b[:2] == a  # the source's part of the curve, copied
+    with open(dst / "segments.csv", newline="") as f:  # the source's stretch, then the fork's
+        assert [(int(s["iteration"]), s["kind"]) for s in csv.DictReader(f)] == [(0, "start"), (2, "fork")]
     assert float(b[2]["adr/tolerance"]) == 5.0  # the new run's ADR starts at its own start
     s = torch.load(src / "checkpoints" / "latest.pt", weights_only=True)
     d = torch.load(dst / "checkpoints" / "latest.pt", weights_only=True)

@@ -6,7 +6,9 @@ import csv
 import math
 import os
 import pickle
+import platform
 import re
+import subprocess
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -110,6 +112,59 @@ def newest_valid_checkpoint(folder: Path, expect: Mapping[str, Any] | None = Non
         except CheckpointError:
             continue
     return None
+
+
+def cpu_model() -> str:
+    """The CPU's model name as /proc/cpuinfo gives it ("Intel(R) Xeon(R) Platinum 8488C", "AMD EPYC 7571"), else
+    `platform.processor()` or the architecture."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def cpu_vector_isa() -> str:
+    """The widest vector instructions the CPU reports that matter to the learner's speed: amx_bf16, avx512_bf16,
+    avx512f, avx2 or sse (Linux flags; empty elsewhere)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            flags = next((line.split(":", 1)[1].split() for line in f if line.startswith("flags")), [])
+    except OSError:
+        return ""
+    return next((isa for isa in ("amx_bf16", "avx512_bf16", "avx512f", "avx2") if isa in flags), "sse")
+
+
+def code_version() -> str:
+    """The wbc package's git commit (with "+dirty" for uncommitted changes) when it runs from a checkout, else its
+    installed version."""
+    src = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=src, capture_output=True, text=True,
+                              timeout=10)
+        if head.returncode == 0:
+            dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "."], cwd=src,
+                                   capture_output=True, text=True, timeout=10)
+            return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("wbc")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def machine_record() -> dict[str, Any]:
+    """What a figure measured here depends on: host CPU, the cores this process may use, the vector ISA, torch and
+    Python versions and the code's version. Written with every training segment (segments.csv) and benchmark."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return {"cpu": cpu_model(), "cores": cores, "isa": cpu_vector_isa(), "torch": torch.__version__,
+            "python": platform.python_version(), "code": code_version()}
 
 
 class MetricsCSV:

@@ -1,7 +1,8 @@
 """PPO training, readable top to bottom: collect -> GAE -> epochs x minibatches -> ADR -> log -> checkpoint.
 
 `train(cfg, run_dir)` takes the resolved config as a plain dict (Hydra stays in `wbc.run`) and writes into
-`run_dir`: metrics.csv, checkpoints/latest.pt (+ every `checkpoint_every` iterations), train.log, wandb/ and
+`run_dir`: metrics.csv, episodes.csv, segments.csv (machine and precision of each stretch of training),
+checkpoints/latest.pt (+ every `checkpoint_every` iterations), train.log, wandb/ and
 plots/. It resumes from run_dir/checkpoints/latest.pt when `resume` is set.
 """
 
@@ -14,6 +15,7 @@ import math
 import shutil
 import sys
 import time
+from datetime import datetime, timezone
 from functools import partial
 from pathlib import Path
 
@@ -33,7 +35,8 @@ from wbc.envs.batched import make_batched_env
 from wbc.envs.config import WBCEnvCfg
 from wbc.envs.wbc_env import TERMINATIONS
 from wbc.runlog import (CHECKPOINT_VERSION, CheckpointError, ForeignCheckpointError, MetricsCSV, WandbRun,
-                        atomic_torch_save, load_checkpoint, newest_valid_checkpoint, prune_checkpoints)
+                        atomic_torch_save, load_checkpoint, machine_record, newest_valid_checkpoint,
+                        prune_checkpoints)
 
 log = logging.getLogger("wbc.train")
 # one line per PPO iteration: always in train.log; on the console only without the progress bar, which it would break
@@ -201,7 +204,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
         # budget and the rest of its config: e.g. switch the tolerance ADR on once a fixed-tolerance run has learned
         source = fork_checkpoint(cfg["fork"])
         state = load_checkpoint(source, expect=cfg)
-        for name in ("metrics.csv", "episodes.csv"):  # the curves start at frame 0, with the source's part
+        # the curves start at frame 0, with the source's part (and its machines)
+        for name in ("metrics.csv", "episodes.csv", "segments.csv"):
             if (source.parent.parent / name).is_file():
                 shutil.copyfile(source.parent.parent / name, run_dir / name)
     if state is not None:  # the learner's state, from this run's checkpoint or the forked one
@@ -217,6 +221,18 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     metrics_csv = MetricsCSV(run_dir / "metrics.csv", resume_iteration=iteration if continuing else None)
     episodes_csv = MetricsCSV(run_dir / "episodes.csv", resume_iteration=frames if continuing else None,
                               key="frame")
+    # one row per stretch of training (start, each resume or fork): a run continued over several sessions may
+    # have run on different machines, at different speeds and learner precisions ("auto" is resolved per machine)
+    segment = {"iteration": iteration, "frames": frames,
+               "started_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+               "kind": "resume" if cfg.get("resume") else "fork" if cfg.get("fork") else "start",
+               **machine_record(), "device": str(device),
+               "precision": "fp32" if autocast_dtype is None else "bf16",  # what agent.precision resolved to
+               "collect_threads": collect_threads, "learner_threads": learn_threads}
+    # rows of earlier stretches that did no iteration (a resume that failed at once) are dropped with the rest
+    MetricsCSV(run_dir / "segments.csv", resume_iteration=iteration - 1 if continuing else None).write(segment)
+    log.info("segment from iteration %d on %s (%d cores, %s), torch %s, code %s, learner %s", iteration,
+             segment["cpu"], segment["cores"], segment["isa"], segment["torch"], segment["code"], segment["precision"])
     lg = cfg["logger"]
     wandb_run = None
     if lg["wandb"]:

@@ -22,6 +22,7 @@ import numpy as np
 
 import wbc  # noqa: F401  (registers the ids)
 from wbc.planning import hpf
+from wbc.runlog import machine_record
 
 ENV_IDS = ("wbc/Gap-v0", "wbc/GapTest-v0", "wbc/Corridor-v0")
 
@@ -134,7 +135,7 @@ def main() -> None:
     results["hpf_solver"] = bench_hpf_solvers(rng)
     meta = {"machine": platform.node(), "processor": platform.processor() or platform.machine(),
             "python": platform.python_version(), "cores_used": 1, "steps_per_round": args.steps,
-            "rounds": args.rounds, "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+            "rounds": args.rounds, "date": time.strftime("%Y-%m-%d %H:%M:%S"), **machine_record()}
     out = {"meta": meta, "results": results}
     print(f"{'env':18s} {'steps/s':>8s} {'step ms':>8s} {'floor ms':>9s} {'ratio':>6s} {'bullet floor':>12s} "
           f"{'reset ms':>9s} {'hpf ms':>7s}")

@@ -18,6 +18,7 @@ from pathlib import Path
 import torch
 
 from wbc.agent.models import NetConfig, ScanBlock
+from wbc.runlog import machine_record
 
 
 def _time(fn, reps: int) -> float:
@@ -41,7 +42,8 @@ def main() -> None:
     block = ScanBlock(NetConfig())
     x = torch.randn(2 * args.minibatch, 201)
     res: dict = {"machine": platform.processor() or platform.machine(), "torch": torch.__version__,
-                 "minibatch": args.minibatch, "rounds": args.rounds, "fwd_bwd_ms": {}, "infer_ms": {}}
+                 "minibatch": args.minibatch, "rounds": args.rounds, "fwd_bwd_ms": {}, "infer_ms": {},
+                 "host": machine_record()}
     for name, dtype in (("fp32", None), ("bf16", torch.bfloat16)):
         def ctx():
             return torch.autocast("cpu", dtype=torch.bfloat16, enabled=dtype is not None)

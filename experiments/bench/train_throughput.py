@@ -42,6 +42,7 @@ from wbc.agent.models import make_actor_critic
 from wbc.agent.ppo import make_loss, make_optimizer
 from wbc.envs.batched import make_batched_env
 from wbc.envs.sims import SimBatch
+from wbc.runlog import machine_record
 
 AGENT = {"lr": 2.5e-4, "adam_eps": 1e-5, "clip_epsilon": 0.2, "clip_value": False, "entropy_coef": 0.00376,
          "critic_coef": 0.5, "normalize_advantage": True, "gamma": 0.999, "gae_lambda": 0.8}
@@ -214,7 +215,7 @@ def markdown(out: dict) -> str:
     """The JSON as the Markdown section of experiments/results/benchmarks.md."""
     m, r = out["meta"], out["results"]
     lines = [f"## Training throughput: `python experiments/bench/train_throughput.py` ({m['date']}, {m['cpus']} CPUs, "
-             f"{m['processor']}, torch {m['torch']}, medians of {m['rounds']} rounds)", ""]
+             f"{m.get('cpu', m['processor'])}, torch {m['torch']}, medians of {m['rounds']} rounds)", ""]
     lines += ["### Env sim-steps/s, one core, random actions, resets included", "",
               "| env | single-sim gym env | " + " | ".join(k for k in next(iter(
                   r["env_sim_steps_per_s_one_core"].values())) if k != "single") + " |",
@@ -368,7 +369,7 @@ def main() -> None:
 
     meta = {"machine": platform.node(), "processor": platform.processor() or platform.machine(),
             "cpus": os.cpu_count(), "torch": torch.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
-            "rounds": args.rounds, "steps_per_sim": args.steps}
+            "rounds": args.rounds, "steps_per_sim": args.steps, **machine_record()}
     out = {"meta": meta, "results": res}
     for env_id, e in env_res.items():
         if "single_old_code" in e:

@@ -24,6 +24,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 import compare_sb3  # noqa: E402
+from wbc.runlog import machine_record  # noqa: E402
 
 RUNS = (("sb3_dummyvecenv", "sb3", "dummy"), ("wbc_ppo_fast", "wbc", None), ("sb3_simbatch_vecenv", "sb3", "batched"))
 
@@ -51,6 +52,7 @@ def main() -> None:
                 print(f"round {r}: {name:20s} {value:7.0f} frames/s", flush=True)
     med = {k: statistics.median(v) for k, v in fps.items()}
     out = {"date": time.strftime("%Y-%m-%d %H:%M"), "machine": f"{platform.node()} {platform.processor()}",
+           "host": machine_record(),
            "how": f"python experiments/bench/wbc_vs_sb3.py --frames {args.frames} --rounds {args.rounds}",
            "network": "separate 64 x 64 tanh policy and value MLPs (wbc agent=ppo_fast, SB3 MlpPolicy), Gap-env, "
                       "clamp, 0.5 m, 16 envs x 128 steps, 10 epochs x 4 minibatches",

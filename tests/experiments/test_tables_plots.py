@@ -114,3 +114,26 @@ def test_diagnostics_figure(tmp_path):
     out.mkdir()
     path = plots.diagnostics(plots.find_runs([sweep]), out, "t", window=1000)
     assert path.name == "diagnostics_t.png" and path.stat().st_size > 5000
+
+
+def test_segments_table_splits_a_run_by_the_machines_it_ran_on(tmp_path):
+    """A run continued on another machine: each stretch of segments.csv gets its own frames, hours and fps."""
+    sweep = tmp_path / "sweep"
+    d = sweep / "baseline-s0"
+    d.mkdir(parents=True)
+    it = ["iteration,frames,time/fps,time/collect_s,time/learn_s,time/other_s"]
+    it += [f"{k},{1000 * k},2000,0.3,0.2,0.0" for k in range(1, 5)]   # 0.5 s per 1,000 frames
+    it += [f"{k},{1000 * k},800,0.5,0.75,0.0" for k in range(5, 8)]   # resumed elsewhere: 1.25 s
+    (d / "metrics.csv").write_text("\n".join(it) + "\n")
+    (d / "segments.csv").write_text(
+        "iteration,frames,started_at,kind,cpu,cores,isa,torch,python,code,device,precision,collect_threads,"
+        "learner_threads\n"
+        "0,0,2026-12-15T16:27:22+00:00,start,Xeon X,2,amx_bf16,2.13.0,3.11.7,abc,cpu,bf16,1,2\n"
+        "4,4000,2026-12-16T21:40:00+00:00,resume,AMD EPYC,2,avx2,2.13.0,3.11.7,def,cpu,fp32,1,2\n")
+    (sweep / "no-segments").mkdir()  # a run from before segments.csv: skipped
+    md, rows = tables.segments_table(sweep)
+    assert [(r["frames_from"], r["frames_to"], r["iterations"]) for r in rows] == [(0, 4000, 4), (4000, 7000, 3)]
+    assert rows[0]["hours"] == pytest.approx(4 * 0.5 / 3600) and rows[1]["hours"] == pytest.approx(3 * 1.25 / 3600)
+    assert rows[0]["median_fps"] == 2000 and rows[1]["median_fps"] == 800
+    assert "| baseline-s0 | 2026-12-16 21:40 | resume | 4,000-7,000 | 3 |" in md
+    assert "AMD EPYC | 2 | avx2 | fp32, 2 threads | def |" in md
