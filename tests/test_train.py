@@ -94,6 +94,7 @@ def test_sigkill_then_resume_continues_to_the_same_budget(tmp_path):
     for s in seg:
         assert s["cpu"] and int(s["cores"]) >= 1 and s["torch"] == torch.__version__ and s["code"]
         assert s["precision"] in ("fp32", "bf16") and s["device"] == "cpu"
+    assert "precision changes" not in (d / "train.log").read_text()  # same machine, same precision: no warning
 
 
 def test_same_seed_same_metrics(tmp_path):
@@ -136,6 +137,22 @@ def test_resume_auto_keeps_the_config_the_run_trained_with(tmp_path):
     assert state["frames"] == 1024
     assert state["config"]["agent"]["lr"] == 2e-4 and state["config"]["budget"]["learner_threads"] == 2
     assert [float(x["lr"]) for x in rows(d)] == pytest.approx([2e-4, 2e-4], rel=0.05)
+
+
+def test_resume_names_a_change_of_the_learners_precision(tmp_path):
+    """agent.precision=auto resolves per machine: a run resumed where it resolves otherwise says so (segments.csv
+    tells the previous stretch's precision; here it is rewritten to the other one, as another machine would)."""
+    d = tmp_path / "run"
+    run(d, "budget.frames=512", "logger=csv", "resume=auto")
+    seg = (d / "segments.csv").read_text().splitlines()
+    here = seg[1].split(",")[seg[0].split(",").index("precision")]
+    other = {"fp32": "bf16", "bf16": "fp32"}[here]
+    (d / "segments.csv").write_text("\n".join([seg[0], seg[1].replace(f",{here},", f",{other},")]) + "\n")
+    run(d, "budget.frames=1024", "logger=csv", "resume=auto")
+    log = (d / "train.log").read_text()
+    assert f"WARNING the learner's precision changes from {other}" in log and f"to {here}" in log
+    with open(d / "segments.csv", newline="") as f:
+        assert [r["precision"] for r in csv.DictReader(f)] == [other, here]
 
 
 def test_resume_of_a_run_stored_before_a_reward_key_existed(tmp_path):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import csv
 import logging
 import math
 import shutil
@@ -229,8 +230,13 @@ def _train(cfg: dict, run_dir: Path) -> dict:
                **machine_record(), "device": str(device),
                "precision": "fp32" if autocast_dtype is None else "bf16",  # what agent.precision resolved to
                "collect_threads": collect_threads, "learner_threads": learn_threads}
+    previous = _last_segment(run_dir / "segments.csv") if continuing else None
     # rows of earlier stretches that did no iteration (a resume that failed at once) are dropped with the rest
     MetricsCSV(run_dir / "segments.csv", resume_iteration=iteration - 1 if continuing else None).write(segment)
+    if previous and previous.get("precision") and previous["precision"] != segment["precision"]:
+        log.warning("the learner's precision changes from %s (on %s) to %s (on %s) at iteration %d: "
+                    "agent.precision=%s resolves per machine; set it explicitly to keep one", previous["precision"],
+                    previous.get("cpu") or "?", segment["precision"], segment["cpu"], iteration, agent["precision"])
     log.info("segment from iteration %d on %s (%d cores, %s), torch %s, code %s, learner %s", iteration,
              segment["cpu"], segment["cores"], segment["isa"], segment["torch"], segment["code"], segment["precision"])
     lg = cfg["logger"]
@@ -374,6 +380,15 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     training_curves(run_dir / "metrics.csv", run_dir / "plots")
     _evaluate_after_training(cfg, run_dir)
     return row
+
+
+def _last_segment(path: Path) -> dict | None:
+    """The last row of a run's segments.csv (the stretch before this one), or None."""
+    if not path.is_file():
+        return None
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return rows[-1] if rows else None
 
 
 def _start_library(cfg: dict, run_dir: Path) -> Path:
