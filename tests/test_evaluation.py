@@ -58,6 +58,7 @@ def test_learned_policy_sampled_and_greedy_reproducible(tiny_checkpoint, tmp_pat
     assert outs[0]["results"] == outs[1]["results"]  # same seeds, same episodes
     on_disk = json.loads((tmp_path / "e0.json").read_text())
     assert on_disk["results"]["greedy"]["0.5"]["episodes"] == 2
+    assert on_disk["host"]["cpu"] and on_disk["host"]["torch"] == torch.__version__ and on_disk["workers"] == 1
 
 
 def test_cli_scripted_and_bad_input(tmp_path):

@@ -246,6 +246,8 @@ def write_eval(out: Path, *, policy: str, env_cfg: dict, reward_cfg: dict, toler
     import os
     import time
 
+    from wbc.runlog import machine_record
+
     modes = [policy] if policy in ("scripted", "random") else ["sampled", "greedy"]
     t = time.perf_counter()
     results = evaluate(env_cfg["id"], eval_env_cfg(env_cfg, reward_cfg), tolerances, episodes, seed, modes,
@@ -253,8 +255,8 @@ def write_eval(out: Path, *, policy: str, env_cfg: dict, reward_cfg: dict, toler
                        video_episodes=video_episodes)
     payload = {**(meta or {}), "policy": policy, "env": env_cfg["name"], "env_id": env_cfg["id"],
                "reward": reward_cfg["name"], "episodes": episodes, "seed": seed,
-               "tolerances": [float(x) for x in tolerances], "wall_s": time.perf_counter() - t, "results": results,
-               **(extra or {})}
+               "tolerances": [float(x) for x in tolerances], "wall_s": time.perf_counter() - t, "workers": workers,
+               "host": machine_record(), "results": results, **(extra or {})}
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
     tmp.write_text(json.dumps(payload, indent=2))
