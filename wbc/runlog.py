@@ -143,9 +143,12 @@ def code_version() -> str:
     installed version."""
     src = Path(__file__).resolve().parent
     try:
+        # only a checkout that tracks this very file: an installed copy inside some repository's ignored .venv is not
+        tracked = subprocess.run(["git", "ls-files", "--error-unmatch", Path(__file__).name], cwd=src,
+                                 capture_output=True, text=True, timeout=10)
         head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=src, capture_output=True, text=True,
                               timeout=10)
-        if head.returncode == 0:
+        if tracked.returncode == 0 and head.returncode == 0:
             dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "."], cwd=src,
                                    capture_output=True, text=True, timeout=10)
             return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")

@@ -1,0 +1,47 @@
+"""The machine record a run and a benchmark write beside their figures (wbc.runlog.machine_record)."""
+
+import importlib.util
+import re
+import shutil
+import subprocess
+from importlib.metadata import version
+from pathlib import Path
+
+import pytest
+import torch
+
+import wbc.runlog
+from wbc.runlog import code_version, machine_record
+
+REPO = Path(wbc.runlog.__file__).resolve().parents[1]
+
+
+def test_machine_record_fields():
+    rec = machine_record()
+    assert rec["cpu"] and rec["cores"] >= 1 and rec["torch"] == torch.__version__
+    assert rec["isa"] in ("amx_bf16", "avx512_bf16", "avx512f", "avx2", "sse", "")
+    assert re.fullmatch(r"3\.\d+\.\d+", rec["python"])
+
+
+def test_code_version_is_the_checkouts_commit_or_the_installed_version():
+    v = code_version()
+    head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=REPO, capture_output=True, text=True)
+    tracked = subprocess.run(["git", "ls-files", "--error-unmatch", "wbc/runlog.py"], cwd=REPO, capture_output=True)
+    if head.returncode == 0 and tracked.returncode == 0:
+        assert re.fullmatch(re.escape(head.stdout.strip()) + r"(\+dirty)?", v)
+    else:
+        assert v == version("wbc")
+
+
+def test_a_copy_in_an_untracked_folder_of_a_repository_does_not_claim_its_commit(tmp_path):
+    """An installed copy inside a repository (a .venv in the checkout) is not that repository's code."""
+    if subprocess.run(["git", "init", "-q", str(tmp_path)], capture_output=True).returncode != 0:
+        pytest.skip("no git here: code_version falls back to the installed version (the test above)")
+    subprocess.run(["git", "-C", str(tmp_path), "-c", "user.email=t@t", "-c", "user.name=t", "commit", "-q",
+                    "--allow-empty", "-m", "x"], check=True, capture_output=True)
+    (tmp_path / "site").mkdir()
+    shutil.copy(wbc.runlog.__file__, tmp_path / "site" / "runlog.py")
+    spec = importlib.util.spec_from_file_location("runlog_copy", tmp_path / "site" / "runlog.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.code_version() == version("wbc")
