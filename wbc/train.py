@@ -230,7 +230,7 @@ def _train(cfg: dict, run_dir: Path) -> dict:
                **machine_record(), "device": str(device),
                "precision": "fp32" if autocast_dtype is None else "bf16",  # what agent.precision resolved to
                "collect_threads": collect_threads, "learner_threads": learn_threads}
-    previous = _last_segment(run_dir / "segments.csv") if continuing else None
+    previous = _last_segment(run_dir / "segments.csv", before=iteration) if continuing else None
     # rows of earlier stretches that did no iteration (a resume that failed at once) are dropped with the rest
     MetricsCSV(run_dir / "segments.csv", resume_iteration=iteration - 1 if continuing else None).write(segment)
     if previous and previous.get("precision") and previous["precision"] != segment["precision"]:
@@ -382,12 +382,13 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     return row
 
 
-def _last_segment(path: Path) -> dict | None:
-    """The last row of a run's segments.csv (the stretch before this one), or None."""
+def _last_segment(path: Path, before: int) -> dict | None:
+    """The stretch this one continues: the last row of segments.csv that started before iteration `before` (the
+    rows the resume keeps; a stretch that did no iteration is not one), or None."""
     if not path.is_file():
         return None
     with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
+        rows = [r for r in csv.DictReader(f) if int(r["iteration"]) < before]
     return rows[-1] if rows else None
 
 
