@@ -5,7 +5,8 @@ TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: help install test test-all run train scripted bench learn-check table1 table2 tables plots clean
+.PHONY: help install test test-all run train scripted bench learn-check table1 table2 tables plots paper-protocol \
+	paper-protocol-report clean
 
 help:  ## list targets
 	@grep -E '^[a-z0-9-]+:.*##' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -73,6 +74,24 @@ table2: $(STAMP)  ## Table II sweep (Gap-env-train, both rewards x 2 seeds), eva
 		out=$(SWEEP2)/scripted/eval-gap_test.json
 	$(PY) experiments/tables.py table2 $(SWEEP2) --out $(RESULTS)
 	$(PY) experiments/plots.py $(SWEEP2) --out $(RESULTS) --name table2_$(budget)
+
+# ---- issue 11: the paper's protocol at its frame count (Gap-env, 30M frames, tolerance ADR only; hours, resumable).
+# `make paper-protocol reward=baseline` starts or continues (resume=auto) that reward's run in $(PP)/<reward>-s0 and
+# evaluates it at the end; `make paper-protocol-report` builds Table II, Fig. 6 and the segments table from whatever
+# is there, adding the scripted controller's row once.
+PP ?= $(RESULTS)/paper_protocol
+
+paper-protocol: $(STAMP)  ## the paper-protocol run of one reward: `make paper-protocol reward=clamp|baseline` (hours)
+	@test -n "$(reward)" || { echo "make paper-protocol: name the run's reward: reward=clamp or reward=baseline"; exit 2; }
+	$(PY) -m wbc.run +experiment=paper_protocol_gap reward=$(reward) seed=0 progress=false budget.learner_threads=2 \
+		hydra.run.dir=$(PP)/$(reward)-s0
+
+paper-protocol-report: $(STAMP)  ## Table II, Fig. 6, diagnostics and segments table of the paper-protocol runs
+	@for e in gap gap_test; do test -f $(PP)/scripted/eval-$$e.json || $(PY) -m wbc.evaluate policy=scripted \
+		eval_env=$$e tolerances=[0.05] episodes=100 out=$(PP)/scripted/eval-$$e.json || exit 1; done
+	$(PY) experiments/tables.py table2 $(PP) --out $(RESULTS) --label '{reward} (paper protocol, {frames_m})'
+	$(PY) experiments/tables.py segments $(PP) --out $(RESULTS)
+	$(PY) experiments/plots.py $(PP) --out $(RESULTS) --name paper_protocol --paper-marks --diagnostics
 
 tables: table1 table2  ## both tables
 
