@@ -4,6 +4,7 @@
     python experiments/tables.py table2 multirun/table2_gap/<budget>      [--out experiments/results]
                                  [--label '{reward} (paper protocol, {frames_m})']
     python experiments/tables.py segments experiments/results/paper_protocol   [--out experiments/results]
+    python experiments/tables.py windows experiments/results/paper_protocol    [--step 3e6] [--out ...]
 
 Each run directory of a sweep holds .hydra/config.yaml (reward, seed, budget) and eval-<env>.json (from training's
 after-training evaluation or `python -m wbc.evaluate`); `<sweep>/scripted/eval-<env>.json` holds the scripted
@@ -14,6 +15,11 @@ rate over seeds with its spread (sample std; min-max in the CSV). Runs without a
 `segments`: for every run of the directory (finished or not) the stretches of training in its segments.csv, each
 with its frames, iterations, summed iteration time, median frames/s and the machine and learner precision it ran
 on: where a run continued over several sessions and machines, this says which figures came from where.
+
+`windows`: for every run of the directory (finished or not) its training episodes per window of `--step` frames
+(episodes.csv: an episode counts in the window where it ended): episodes, successes, mean length and return, how
+they ended; and from metrics.csv the mean policy entropy, the highest ADR-window success rate and the tolerance at
+the window's end. The per-window tables of experiments/results/paper_protocol/README.md come from it.
 """
 
 from __future__ import annotations
@@ -219,14 +225,82 @@ def segments_table(sweep: Path) -> tuple[str, list[dict]]:
     return "\n".join(lines) + "\n", rows
 
 
+def _frames_label(frames: float, step: float) -> str:
+    """3000000 -> '3', 19722240 -> '19.7' (in millions) for windows of 0.1M frames and more; else '1,024'."""
+    return f"{frames / 1e6:.1f}".removesuffix(".0") if step >= 1e5 else f"{frames:,.0f}"
+
+
+def _mean(vals: list[float]) -> float | None:
+    return statistics.fmean(vals) if vals else None
+
+
+def windows_table(sweep: Path, step: float) -> tuple[str, list[dict]]:
+    """Markdown and rows: one row per `step` frames of each run under `sweep` with episodes.csv and metrics.csv."""
+    rows = []
+    for d in sorted(p for p in sweep.iterdir() if (p / "episodes.csv").is_file() and (p / "metrics.csv").is_file()):
+        with open(d / "episodes.csv", newline="") as f:
+            eps = list(csv.DictReader(f))
+        with open(d / "metrics.csv", newline="") as f:
+            its = [r for r in csv.DictReader(f) if r.get("frames")]
+        if not its:
+            continue
+        top = max(int(r["frames"]) for r in its)
+        lo = 0.0
+        while lo < top:
+            hi = lo + step
+            if top - hi < 0.1 * step:  # a short tail (a run stopped just past a boundary) joins the last window
+                hi = top + 1
+            e = [r for r in eps if lo <= int(r["frame"]) < hi]
+            m = [r for r in its if lo < int(r["frames"]) <= hi]
+            ends: dict[str, int] = {}
+            for r in e:
+                ends[r["termination"]] = ends.get(r["termination"], 0) + 1
+            adr = [float(r["adr/success_rate"]) for r in m if r.get("adr/success_rate") not in (None, "", "nan")]
+            rows.append({"run": d.name, "frames_from": int(lo), "frames_to": int(min(hi, top)), "episodes": len(e),
+                         "successes": sum(int(r["success"]) for r in e),
+                         "mean_length": _mean([int(r["length"]) for r in e]),
+                         "mean_return": _mean([float(r["return"]) for r in e]),
+                         "mean_entropy": _mean([float(r["train/entropy"]) for r in m if r.get("train/entropy")]),
+                         "max_adr_success_rate": max(adr) if adr else None,
+                         "tolerance_end": float(m[-1]["adr/tolerance"]) if m and m[-1].get("adr/tolerance") else None,
+                         **{f"ended_{k}": n for k, n in sorted(ends.items())}})
+            lo = hi
+    keys = sorted({k for r in rows for k in r if k.startswith("ended_")})
+    for r in rows:  # same columns in every row, for the CSV
+        for k in keys:
+            r.setdefault(k, 0)
+
+    def fmt(v, spec):
+        return "-" if v is None else format(v, spec)
+
+    big = step >= 1e5
+    unit = "M" if big else ""
+    lines = [f"# Training episodes per {_frames_label(step, step)}{unit} frames: `python experiments/tables.py "
+             f"windows {sweep} --step {f'{step / 1e6:g}e6' if big else f'{step:g}'}`", "",
+             "An episode counts in the window where it ended. Entropy: the mean over the window's updates (nats). "
+             "ADR rate: the highest success rate of the tolerance ADR's window (it shrinks the tolerance at 0.8).", "",
+             "| run | frames | episodes | successes | mean length (steps) | mean return | mean entropy | "
+             "max ADR rate | tolerance at end | endings |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        ends = sorted(((r[k], k.removeprefix("ended_").replace("_", " ")) for k in keys if r[k]), key=lambda x: -x[0])
+        span = f"{_frames_label(r['frames_from'], step)}-{_frames_label(r['frames_to'], step)}{unit}"
+        lines.append(f"| {r['run']} | {span} | "
+                     f"{r['episodes']:,} | {r['successes']:,} | {fmt(r['mean_length'], ',.0f')} | "
+                     f"{fmt(r['mean_return'], '.1f')} | {fmt(r['mean_entropy'], '.2f')} | "
+                     f"{fmt(r['max_adr_success_rate'], '.2f')} | {fmt(r['tolerance_end'], '.3f')} | "
+                     + (", ".join(f"{n:,} {k}" for n, k in ends) or "-") + " |")
+    return "\n".join(lines) + "\n", rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("kind", choices=["table1", "table2", "segments"])
+    ap.add_argument("kind", choices=["table1", "table2", "segments", "windows"])
     ap.add_argument("sweep", type=Path)
     ap.add_argument("--out", type=Path, default=Path("experiments/results"))
     ap.add_argument("--label", default=None,
                     help="method name of learned rows, e.g. '{reward} (paper protocol, {frames_m})'; fields: reward, "
                          "agent, budget, frames_m")
+    ap.add_argument("--step", type=float, default=3e6, help="windows: frames per window (default 3e6)")
     args = ap.parse_args()
     if not args.sweep.is_dir():
         ap.error(f"sweep directory {args.sweep} does not exist")
@@ -235,7 +309,14 @@ def main() -> None:
             args.label.format(reward="", agent="", budget="", frames_m="")
         except (KeyError, IndexError, ValueError) as e:
             ap.error(f"--label {args.label!r}: unknown or malformed field ({e})")
-    if args.kind == "segments":
+    if args.step <= 0:
+        ap.error(f"--step {args.step:g}: must be a positive number of frames")
+    if args.kind == "windows":
+        md, rows = windows_table(args.sweep, args.step)
+        if not rows:
+            ap.error(f"no run under {args.sweep} has both episodes.csv and metrics.csv with iterations")
+        name = f"windows_{args.sweep.name}"
+    elif args.kind == "segments":
         md, rows = segments_table(args.sweep)
         if not rows:
             ap.error(f"no run under {args.sweep} has a segments.csv with iterations in its metrics.csv")

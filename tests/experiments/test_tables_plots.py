@@ -137,3 +137,34 @@ def test_segments_table_splits_a_run_by_the_machines_it_ran_on(tmp_path):
     assert rows[0]["median_fps"] == 2000 and rows[1]["median_fps"] == 800
     assert "| baseline-s0 | 2026-12-16 21:40 | resume | 4,000-7,000 | 3 |" in md
     assert "AMD EPYC | 2 | avx2 | fp32, 2 threads | def |" in md
+
+
+def test_windows_table_counts_episodes_per_window(tmp_path):
+    """Episodes per window of frames, with their endings, entropy, ADR rate; a short tail joins the last window."""
+    d = tmp_path / "sweep" / "baseline-s0"
+    d.mkdir(parents=True)
+    (d / "episodes.csv").write_text(
+        "frame,sim,return,length,success,termination,tolerance\n"
+        "100,0,-20,30,0,joint_limit,0.5\n900,1,-10,50,0,collision,0.5\n999,2,4,70,1,success,0.5\n"  # window 0-1000
+        "1000,0,-30,3000,0,timeout,0.5\n"  # ends exactly at the boundary: the second window
+        "2040,1,6,90,1,success,0.45\n")  # past 2,000 but within the 10 % tail: the second window too
+    (d / "metrics.csv").write_text(
+        "iteration,frames,adr/tolerance,adr/success_rate,train/entropy\n"
+        "1,512,0.5,,3.0\n2,1024,0.5,0.25,2.0\n3,1536,0.5,0.5,1.0\n4,2048,0.45,0.75,0.5\n")
+    (tmp_path / "sweep" / "no-episodes").mkdir()  # skipped
+    md, rows = tables.windows_table(tmp_path / "sweep", 1000)
+    assert [(r["frames_from"], r["frames_to"], r["episodes"], r["successes"]) for r in rows] == [
+        (0, 1000, 3, 1), (1000, 2048, 2, 1)]
+    first, second = rows
+    assert first["mean_length"] == pytest.approx(50) and first["mean_return"] == pytest.approx(-26 / 3)
+    assert first["mean_entropy"] == pytest.approx(3.0)  # iteration 1 only: frames 512 (1,024 is the next window's)
+    assert first["max_adr_success_rate"] is None  # no ADR decision logged in that window
+    assert second["mean_entropy"] == pytest.approx(7 / 6) and second["max_adr_success_rate"] == 0.75
+    assert second["tolerance_end"] == 0.45
+    assert (first["ended_joint_limit"], first["ended_timeout"], second["ended_timeout"]) == (1, 0, 1)
+    assert "per 1,000 frames" in md and "--step 1000`" in md
+    assert ("| baseline-s0 | 0-1,000 | 3 | 1 | 50 | -8.7 | 3.00 | - | 0.500 | 1 collision, 1 joint limit, 1 success |"
+            in md)
+    assert "| baseline-s0 | 1,000-2,048 | 2 | 1 | 1,545 | -12.0 | 1.17 | 0.75 | 0.450 | 1 success, 1 timeout |" in md
+    md_m, _ = tables.windows_table(tmp_path / "sweep", 3e6)
+    assert "per 3M frames" in md_m and "--step 3e6`" in md_m and "| baseline-s0 | 0-0M |" in md_m
