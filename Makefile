@@ -4,6 +4,8 @@ VENV ?= .venv
 TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# pytest workers for `make test` (pytest-xdist): one per core; TEST_WORKERS=0 runs the suite in this process
+TEST_WORKERS ?= $(shell nproc 2>/dev/null || echo 1)
 
 .PHONY: help install test test-all run train scripted bench learn-check table1 table2 tables plots paper-protocol \
 	paper-protocol-report clean
@@ -20,11 +22,11 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)  ## create .venv and install the project (TORCH=... overrides the torch pin)
 
-test: $(STAMP)  ## fast test suite (excludes `slow`)
-	$(PY) -m pytest -q
+test: $(STAMP)  ## fast test suite (excludes `slow`), one pytest worker per core (TEST_WORKERS=0: one process)
+	$(PY) -m pytest -q -n $(TEST_WORKERS)
 
 test-all: $(STAMP)  ## every test, slow ones included
-	$(PY) -m pytest -q -m ""
+	$(PY) -m pytest -q -n $(TEST_WORKERS) -m ""
 
 run: $(STAMP)  ## main job on a small default: a smoke-budget PPO run (reward=clamp, env=gap), under 2 minutes
 	$(PY) -m wbc.run reward=clamp env=gap budget=smoke
