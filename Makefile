@@ -4,8 +4,9 @@ VENV ?= .venv
 TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-# pytest workers for `make test` (pytest-xdist): one per core; TEST_WORKERS=0 runs the suite in this process
-TEST_WORKERS ?= $(shell nproc 2>/dev/null || echo 1)
+# pytest workers for `make test` (pytest-xdist): one per core, at most 8 (each imports torch and pybullet);
+# TEST_WORKERS=0 runs the suite in this process
+TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); echo $$(( n < 8 ? n : 8 )))
 
 .PHONY: help install test test-all run train scripted bench learn-check table1 table2 tables plots paper-protocol \
 	paper-protocol-report clean
