@@ -28,6 +28,8 @@ import argparse
 import csv
 import json
 import statistics
+from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 
 import yaml
@@ -190,14 +192,18 @@ def build(kind: str, sweep: Path, method_label: str | None = None) -> tuple[str,
     return "\n".join(md) + "\n", rows_csv, info
 
 
+def _runs_with(sweep: Path, name: str) -> Iterator[tuple[Path, list[dict], list[dict]]]:
+    """Each run directory under `sweep` (sorted) that has `name` and metrics.csv: (dir, name's rows, metrics rows)."""
+    for d in sorted(p for p in sweep.iterdir() if (p / name).is_file() and (p / "metrics.csv").is_file()):
+        with open(d / name, newline="") as f, open(d / "metrics.csv", newline="") as g:
+            yield d, list(csv.DictReader(f)), list(csv.DictReader(g))
+
+
 def segments_table(sweep: Path) -> tuple[str, list[dict]]:
     """Markdown and rows: one row per stretch of training of each run under `sweep` that has a segments.csv."""
     rows = []
-    for d in sorted(p for p in sweep.iterdir() if (p / "segments.csv").is_file() and (p / "metrics.csv").is_file()):
-        with open(d / "segments.csv", newline="") as f:
-            segs = list(csv.DictReader(f))
-        with open(d / "metrics.csv", newline="") as f:
-            its = [r for r in csv.DictReader(f) if r.get("time/collect_s")]
+    for d, segs, its in _runs_with(sweep, "segments.csv"):
+        its = [r for r in its if r.get("time/collect_s")]
         for k, seg in enumerate(segs):
             lo = int(seg["iteration"])
             hi = int(segs[k + 1]["iteration"]) if k + 1 < len(segs) else None
@@ -237,11 +243,8 @@ def _mean(vals: list[float]) -> float | None:
 def windows_table(sweep: Path, step: float) -> tuple[str, list[dict]]:
     """Markdown and rows: one row per `step` frames of each run under `sweep` with episodes.csv and metrics.csv."""
     rows = []
-    for d in sorted(p for p in sweep.iterdir() if (p / "episodes.csv").is_file() and (p / "metrics.csv").is_file()):
-        with open(d / "episodes.csv", newline="") as f:
-            eps = list(csv.DictReader(f))
-        with open(d / "metrics.csv", newline="") as f:
-            its = [r for r in csv.DictReader(f) if r.get("frames")]
+    for d, eps, its in _runs_with(sweep, "episodes.csv"):
+        its = [r for r in its if r.get("frames")]
         if not its:
             continue
         top = max(int(r["frames"]) for r in its)
@@ -252,9 +255,7 @@ def windows_table(sweep: Path, step: float) -> tuple[str, list[dict]]:
                 hi = top + 1
             e = [r for r in eps if lo <= int(r["frame"]) < hi]
             m = [r for r in its if lo < int(r["frames"]) <= hi]
-            ends: dict[str, int] = {}
-            for r in e:
-                ends[r["termination"]] = ends.get(r["termination"], 0) + 1
+            ends = Counter(r["termination"] for r in e)
             adr = [float(r["adr/success_rate"]) for r in m if r.get("adr/success_rate") not in (None, "", "nan")]
             rows.append({"run": d.name, "frames_from": int(lo), "frames_to": int(min(hi, top)), "episodes": len(e),
                          "successes": sum(int(r["success"]) for r in e),
