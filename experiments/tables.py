@@ -5,6 +5,7 @@
                                  [--label '{reward} (paper protocol, {frames_m})']
     python experiments/tables.py segments experiments/results/paper_protocol   [--out experiments/results]
     python experiments/tables.py windows experiments/results/paper_protocol    [--step 3e6] [--out ...]
+    python experiments/tables.py evals experiments/results/paper_protocol      [--out experiments/results]
 
 Each run directory of a sweep holds .hydra/config.yaml (reward, seed, budget) and eval-<env>.json (from training's
 after-training evaluation or `python -m wbc.evaluate`); `<sweep>/scripted/eval-<env>.json` holds the scripted
@@ -20,6 +21,10 @@ on: where a run continued over several sessions and machines, this says which fi
 (episodes.csv: an episode counts in the window where it ended): episodes, successes, mean length and return, how
 they ended; and from metrics.csv the mean policy entropy, the highest ADR-window success rate and the tolerance at
 the window's end. The per-window tables of experiments/results/paper_protocol/README.md come from it.
+
+`evals`: every evaluation file of the directory's runs (and of `scripted/`), in full: per env and action mode the
+success rate at each evaluated tolerance with its 95 % Wilson interval, how the episodes ended and the mean final
+end-effector-to-goal distance of the unsuccessful ones, with the checkpoint's frames.
 """
 
 from __future__ import annotations
@@ -293,9 +298,76 @@ def windows_table(sweep: Path, step: float) -> tuple[str, list[dict]]:
     return "\n".join(lines) + "\n", rows
 
 
+def _pct(v: float) -> str:
+    """0.037 -> '3.7', 0.0 -> '0', 0.94 -> '94' (percent, one decimal at most)."""
+    return f"{v * 100:.1f}".removesuffix(".0")
+
+
+def _same_or_each(cells: dict[str, str]) -> str:
+    """One value if every tolerance gave the same, else 'tol: value' for each."""
+    vals = list(cells.values())
+    if len(set(vals)) == 1:
+        return vals[0]
+    return "; ".join(f"{t} m: {v}" for t, v in cells.items())
+
+
+def evals_table(sweep: Path) -> tuple[str, list[dict]]:
+    """Markdown and rows: one row per run, env, action mode and tolerance of every eval-*.json under `sweep`."""
+    rows, lines = [], []
+    dirs = sorted(p for p in sweep.iterdir() if p.is_dir() and any(p.glob("eval-*.json")))
+    for d in dirs:
+        for f in sorted(d.glob("eval-*.json")):
+            e = json.loads(f.read_text())
+            for mode, per_tol in e["results"].items():
+                for tol, r in sorted(per_tol.items(), key=lambda kv: -float(kv[0])):
+                    lo, hi = r.get("wilson95") or (None, None)
+                    rows.append({"run": d.name, "env": e["env"], "mode": mode, "tolerance": float(tol),
+                                 "frames": e.get("frames"), "episodes": r["episodes"], "successes": r["successes"],
+                                 "success_rate": r["success_rate"], "wilson_lo": lo, "wilson_hi": hi,
+                                 **{f"ended_{k}": n for k, n in sorted(r.get("terminations", {}).items())},
+                                 "mean_final_goal_dist_unsuccessful_m": r.get("mean_final_goal_dist_unsuccessful_m"),
+                                 "mean_episode_time_s": r.get("mean_episode_time_s"),
+                                 "mean_return": r.get("mean_return"), "seed": e.get("seed"), "file": str(f)})
+    keys = sorted({k for r in rows for k in r if k.startswith("ended_")})
+    for r in rows:
+        for k in keys:
+            r.setdefault(k, 0)
+    tols = sorted({r["tolerance"] for r in rows}, reverse=True)
+    lines += [f"# Evaluations: `python experiments/tables.py evals {sweep}`", "",
+              "Success rate per tolerance with its 95 % Wilson interval in brackets; endings and the mean final "
+              "end-effector-goal distance of the unsuccessful episodes, once where every tolerance gave the same.", "",
+              "| run | frames | env | mode | episodes | " + " | ".join(f"{t:g} m" for t in tols)
+              + " | endings | final EE-goal distance, unsuccessful |", "|---" * (7 + len(tols)) + "|"]
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["run"], r["env"], r["mode"]), []).append(r)
+    for (run, env, mode), g in groups.items():
+        by_tol = {r["tolerance"]: r for r in g}
+        cells = []
+        for t in tols:
+            r = by_tol.get(t)
+            if r is None:
+                cells.append("-")
+            elif r["wilson_lo"] is None:
+                cells.append(f"{r['success_rate'] * 100:.0f}%")
+            else:
+                cells.append(f"{r['success_rate'] * 100:.0f}% [{_pct(r['wilson_lo'])}, {_pct(r['wilson_hi'])}]")
+        ends = {f"{r['tolerance']:g}": ", ".join(f"{n:,} {k.removeprefix('ended_').replace('_', ' ')}" for n, k in
+                                                 sorted(((r[k], k) for k in keys if r[k]), key=lambda x: -x[0]))
+                or "-" for r in g}
+        dist = {f"{r['tolerance']:g}": "-" if r["mean_final_goal_dist_unsuccessful_m"] is None
+                else f"{r['mean_final_goal_dist_unsuccessful_m']:.2f} m" for r in g}
+        frames = g[0]["frames"]
+        episodes = sorted({r["episodes"] for r in g})
+        lines.append(f"| {run} | {'-' if frames is None else f'{frames:,}'} | {env} | {mode} | "
+                     f"{'/'.join(str(n) for n in episodes)} | " + " | ".join(cells)
+                     + f" | {_same_or_each(ends)} | {_same_or_each(dist)} |")
+    return "\n".join(lines) + "\n", rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("kind", choices=["table1", "table2", "segments", "windows"])
+    ap.add_argument("kind", choices=["table1", "table2", "segments", "windows", "evals"])
     ap.add_argument("sweep", type=Path)
     ap.add_argument("--out", type=Path, default=Path("experiments/results"))
     ap.add_argument("--label", default=None,
@@ -312,7 +384,12 @@ def main() -> None:
             ap.error(f"--label {args.label!r}: unknown or malformed field ({e})")
     if args.step <= 0:
         ap.error(f"--step {args.step:g}: must be a positive number of frames")
-    if args.kind == "windows":
+    if args.kind == "evals":
+        md, rows = evals_table(args.sweep)
+        if not rows:
+            ap.error(f"no run under {args.sweep} has an eval-*.json")
+        name = f"evals_{args.sweep.name}"
+    elif args.kind == "windows":
         md, rows = windows_table(args.sweep, args.step)
         if not rows:
             ap.error(f"no run under {args.sweep} has both episodes.csv and metrics.csv with iterations")

@@ -168,3 +168,34 @@ def test_windows_table_counts_episodes_per_window(tmp_path):
     assert "| baseline-s0 | 1,000-2,048 | 2 | 1 | 1,545 | -12.0 | 1.17 | 0.75 | 0.450 | 1 success, 1 timeout |" in md
     md_m, _ = tables.windows_table(tmp_path / "sweep", 3e6)
     assert "per 3M frames" in md_m and "--step 3e6`" in md_m and "| baseline-s0 | 0-0M |" in md_m
+
+
+def test_evals_table_lists_every_cell_with_its_interval_and_endings(tmp_path):
+    """Every eval file in full: a tolerance a run was not evaluated at reads '-', endings once where all agree."""
+    sweep = tmp_path / "sweep"
+    run = sweep / "baseline-s0"
+    run.mkdir(parents=True)
+
+    def cell(succ, ends, dist):
+        return {"episodes": 100, "successes": succ, "success_rate": succ / 100, "wilson95": [succ / 200, 0.037],
+                "terminations": ends, "mean_final_goal_dist_unsuccessful_m": dist, "mean_episode_time_s": 60.0}
+
+    (run / "eval-gap.json").write_text(json.dumps({"env": "gap", "frames": 30000768, "seed": 100000, "results": {
+        "sampled": {"0.5": cell(40, {"success": 40, "collision": 60}, 1.25),
+                    "0.05": cell(0, {"collision": 100}, 1.5)},
+        "greedy": {"0.5": cell(0, {"timeout": 100}, 2.0), "0.05": cell(0, {"timeout": 100}, 2.0)}}}))
+    (sweep / "scripted").mkdir()
+    (sweep / "scripted" / "eval-gap.json").write_text(json.dumps({"env": "gap", "results": {
+        "scripted": {"0.05": cell(100, {"success": 100}, None)}}}))
+    (sweep / "no-evals").mkdir()  # skipped
+    md, rows = tables.evals_table(sweep)
+    assert [(r["run"], r["mode"], r["tolerance"], r["successes"]) for r in rows] == [
+        ("baseline-s0", "sampled", 0.5, 40), ("baseline-s0", "sampled", 0.05, 0),
+        ("baseline-s0", "greedy", 0.5, 0), ("baseline-s0", "greedy", 0.05, 0), ("scripted", "scripted", 0.05, 100)]
+    assert all(set(r) == set(rows[0]) for r in rows)  # one column set for the CSV
+    assert rows[0]["ended_collision"] == 60 and rows[0]["ended_timeout"] == 0 and rows[0]["wilson_lo"] == 0.2
+    assert "| run | frames | env | mode | episodes | 0.5 m | 0.05 m | endings |" in md
+    assert ("| baseline-s0 | 30,000,768 | gap | sampled | 100 | 40% [20, 3.7] | 0% [0, 3.7] | "
+            "0.5 m: 60 collision, 40 success; 0.05 m: 100 collision | 0.5 m: 1.25 m; 0.05 m: 1.50 m |") in md
+    assert "| baseline-s0 | 30,000,768 | gap | greedy | 100 | 0% [0, 3.7] | 0% [0, 3.7] | 100 timeout | 2.00 m |" in md
+    assert "| scripted | - | gap | scripted | 100 | - | 100% [50, 3.7] | 100 success | - |" in md
