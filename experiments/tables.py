@@ -41,7 +41,7 @@ import yaml
 from omegaconf import OmegaConf
 
 from wbc.paper import PAPER, PAPER_BUDGET
-from wbc.runlog import iteration_seconds
+from wbc.runlog import iteration_seconds, paused_seconds
 
 
 def load_runs(sweep: Path) -> tuple[list[dict], list[str]]:
@@ -64,28 +64,52 @@ def load_runs(sweep: Path) -> tuple[list[dict], list[str]]:
             missing.append(f"{d.name}: no eval-*.json (unfinished or failed)")
             continue
         runs.append({"dir": d.name, "reward": cfg["reward"]["name"], "agent": cfg.get("agent", {}).get("name", "ppo"),
-                     "seed": cfg["seed"], "wall_h": _wall_hours(d / "metrics.csv"),
+                     "seed": cfg["seed"], "wall_h": _wall_hours(d),
                      "budget": cfg["budget"]["name"], "frames": max(e.get("frames", 0) for e in evals.values()),
                      "target_frames": cfg["budget"]["frames"], "evals": evals})
     return runs, missing
 
 
-def _wall_hours(metrics: Path) -> float | None:
-    """Training wall time of a run: the sum of its iterations' collect + learn seconds (evaluation excluded)."""
-    if not metrics.is_file():
-        return None
-    with open(metrics) as f:
-        rows = list(csv.DictReader(f))
+def _stretches(its: list[dict], segs: list[dict]) -> list[tuple[dict | None, list[dict]]]:
+    """A run's iterations (metrics.csv rows with times) split by the stretches of its segments.csv; one stretch
+    (None) when the run has no segments.csv."""
+    if not segs:
+        return [(None, its)] if its else []
+    out = []
+    for k, seg in enumerate(segs):
+        lo = int(seg["iteration"])
+        hi = int(segs[k + 1]["iteration"]) if k + 1 < len(segs) else None
+        part = [r for r in its if int(r["iteration"]) > lo and (hi is None or int(r["iteration"]) <= hi)]
+        if part:
+            out.append((seg, part))
+    return out
+
+
+def _read_csv(path: Path) -> list[dict]:
+    if not path.is_file():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _wall_hours(run: Path) -> tuple[float, float] | None:
+    """(training hours, paused hours) of a run: the sum of its iterations' collect + learn + logging seconds
+    (evaluation excluded) less the time it was stopped inside iterations, found per stretch of segments.csv."""
     try:
-        return sum(iteration_seconds(r) for r in rows) / 3600
+        its = [r for r in _read_csv(run / "metrics.csv") if r.get("time/collect_s")]
+        secs = [[iteration_seconds(r) for r in part] for _, part in _stretches(its, _read_csv(run / "segments.csv"))]
     except (KeyError, ValueError):
         return None
+    if not secs:
+        return None
+    paused = sum(paused_seconds(s) for s in secs)
+    return (sum(map(sum, secs)) - paused) / 3600, paused / 3600
 
 
 def _per_run(runs: list[dict], columns: list[tuple[str, str]], headers: list[str]) -> list[str]:
     """One line per run: frames, wall time and each cell's success with its 95 % Wilson interval (sampled)."""
     md = ["", "Per run (sampled actions; 95 % Wilson interval of the success rate in brackets; wall time "
-              "= training iterations only):", "", "| run | seed | frames | wall h | " + " | ".join(headers) + " |",
+              "= training iterations only, less the time the run was stopped inside them, given as paused):", "", "| run | seed | frames | wall h | " + " | ".join(headers) + " |",
           "|---|---|---|---|" + "---|" * len(headers)]
     for r in sorted(runs, key=lambda r: (r["reward"], r["agent"], r["seed"])):
         cells = []
@@ -93,7 +117,11 @@ def _per_run(runs: list[dict], columns: list[tuple[str, str]], headers: list[str
             c = r["evals"].get(env, {}).get("results", {}).get("sampled", {}).get(tol)
             cells.append("–" if c is None else f"{100 * c['success_rate']:.0f}% [{100 * c['wilson95'][0]:.0f}, "
                                                f"{100 * c['wilson95'][1]:.0f}]")
-        wall = "–" if r["wall_h"] is None else f"{r['wall_h']:.1f}"
+        if r["wall_h"] is None:
+            wall = "–"
+        else:
+            hours, paused = r["wall_h"]
+            wall = f"{hours:.1f}" + (f" (+{paused:.1f} paused)" if paused >= 0.05 else "")
         frames = f"{r['frames']:,}" if not isinstance(r["target_frames"], int) or r["frames"] >= r["target_frames"] else \
             f"{r['frames']:,} of {r['target_frames']:,} (stopped)"
         md.append(f"| {r['dir']} | {r['seed']} | {frames} | {wall} | " + " | ".join(cells) + " |")
@@ -209,28 +237,27 @@ def segments_table(sweep: Path) -> tuple[str, list[dict]]:
     rows = []
     for d, segs, its in _runs_with(sweep, "segments.csv"):
         its = [r for r in its if r.get("time/collect_s")]
-        for k, seg in enumerate(segs):
-            lo = int(seg["iteration"])
-            hi = int(segs[k + 1]["iteration"]) if k + 1 < len(segs) else None
-            part = [r for r in its if int(r["iteration"]) > lo and (hi is None or int(r["iteration"]) <= hi)]
-            if not part:
-                continue
+        for seg, part in _stretches(its, segs):
+            secs = [iteration_seconds(r) for r in part]
             rows.append({"run": d.name, "started_at": seg["started_at"], "kind": seg["kind"],
                          "frames_from": int(seg["frames"]), "frames_to": int(part[-1]["frames"]),
-                         "iterations": len(part), "hours": sum(iteration_seconds(r) for r in part) / 3600,
+                         "iterations": len(part), "hours": sum(secs) / 3600,
+                         "paused_hours": paused_seconds(secs) / 3600,
                          "median_fps": statistics.median(float(r["time/fps"]) for r in part),
                          "cpu": seg.get("cpu", ""), "cores": seg.get("cores", ""), "isa": seg.get("isa", ""),
                          "precision": seg.get("precision", ""), "learner_threads": seg.get("learner_threads", ""),
                          "code": seg.get("code", "")})
     lines = [f"# Stretches of training: `python experiments/tables.py segments {sweep}`", "",
-             "Hours: the sum of the stretch's iteration times (collect + learn + logging; a run stopped with SIGSTOP "
-             "inside an iteration counts that wait too). Frames/s: the median over the stretch's iterations.", "",
-             "| run | started (UTC) | kind | frames | iterations | hours | median frames/s | CPU | cores | ISA | "
-             "learner | code |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "Hours: the sum of the stretch's iteration times (collect + learn + logging). Paused: the part of them "
+             "the run was stopped (SIGSTOP) inside an iteration, each iteration's excess over 10x the stretch's "
+             "median. Frames/s: the median over the stretch's iterations.", "",
+             "| run | started (UTC) | kind | frames | iterations | hours | paused h | median frames/s | CPU | cores | "
+             "ISA | learner | code |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         threads = f", {r['learner_threads']} threads" if r["learner_threads"] else ""
         lines.append(f"| {r['run']} | {r['started_at'][:16].replace('T', ' ')} | {r['kind']} | "
                      f"{r['frames_from']:,}-{r['frames_to']:,} | {r['iterations']} | {r['hours']:.2f} | "
+                     f"{r['paused_hours']:.2f} | "
                      f"{r['median_fps']:.0f} | {r['cpu']} | {r['cores'] or '-'} | {r['isa'] or '-'} | "
                      f"{r['precision'] or '-'}{threads} | {r['code'] or '-'} |")
     return "\n".join(lines) + "\n", rows

@@ -45,3 +45,12 @@ def test_a_copy_in_an_untracked_folder_of_a_repository_does_not_claim_its_commit
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     assert mod.code_version() == version("wbc")
+
+
+def test_paused_seconds_counts_only_the_excess_over_ten_median_iterations():
+    from wbc.runlog import paused_seconds
+
+    assert paused_seconds([]) == 0.0
+    assert paused_seconds([1.0, 1.2, 0.9, 3.0, 9.5]) == 0.0  # slow iterations, not pauses
+    assert paused_seconds([1.0, 1.0, 1.0, 30.0, 12.0]) == pytest.approx(20.0 + 2.0)
+    assert paused_seconds([1.0, 1.0, 1.0, 30.0], factor=20) == pytest.approx(10.0)

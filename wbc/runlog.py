@@ -8,6 +8,7 @@ import os
 import pickle
 import platform
 import re
+import statistics
 import subprocess
 from pathlib import Path
 from typing import Any, Mapping
@@ -220,6 +221,21 @@ def iteration_seconds(row: Mapping[str, Any]) -> float:
     secs = float(row["time/collect_s"]) + float(row["time/learn_s"])
     other = row.get("time/other_s")
     return secs + (float(other) if other not in (None, "") else 0.0)
+
+
+PAUSE_FACTOR = 10.0
+
+
+def paused_seconds(seconds: list[float], factor: float = PAUSE_FACTOR) -> float:
+    """Time a stretch of iterations spent stopped rather than training (SIGSTOP for a benchmark, a suspended
+    machine): the sum of each iteration's excess over `factor` times the stretch's median iteration. Pass one
+    stretch on one machine at a time (`segments.csv`): a slower machine's iterations are not pauses. An iteration's
+    real variation (checkpointing, a busy neighbour) stays within a few times the median, so 10x counts only pauses;
+    a pause shorter than ~9 iterations' time goes unnoticed."""
+    if not seconds:
+        return 0.0
+    cap = factor * statistics.median(seconds)
+    return sum(s - cap for s in seconds if s > cap)
 
 
 def read_metrics(path: Path) -> list[dict[str, float]]:

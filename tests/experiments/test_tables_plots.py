@@ -117,26 +117,32 @@ def test_diagnostics_figure(tmp_path):
 
 
 def test_segments_table_splits_a_run_by_the_machines_it_ran_on(tmp_path):
-    """A run continued on another machine: each stretch of segments.csv gets its own frames, hours and fps."""
+    """A run continued on a 12x slower machine: each stretch of segments.csv gets its own frames, hours and fps,
+    and a pause is found against its own stretch's median (the whole run's would call every slow iteration one)."""
     sweep = tmp_path / "sweep"
     d = sweep / "baseline-s0"
     d.mkdir(parents=True)
     it = ["iteration,frames,time/fps,time/collect_s,time/learn_s,time/other_s"]
-    it += [f"{k},{1000 * k},2000,0.3,0.2,0.0" for k in range(1, 5)]   # 0.5 s per 1,000 frames
-    it += [f"{k},{1000 * k},800,0.5,0.75,0.0" for k in range(5, 8)]   # resumed elsewhere: 1.25 s
+    it += [f"{k},{1000 * k},2000,0.3,0.2,0.0" for k in range(1, 9)]  # 0.5 s per 1,000 frames
+    it += [f"{k},{1000 * k},170,2.5,{97.5 if k == 11 else 3.5},0.0" for k in range(9, 15)]  # 6 s; 100 s: paused
     (d / "metrics.csv").write_text("\n".join(it) + "\n")
     (d / "segments.csv").write_text(
         "iteration,frames,started_at,kind,cpu,cores,isa,torch,python,code,device,precision,collect_threads,"
         "learner_threads\n"
         "0,0,2026-12-15T16:27:22+00:00,start,Xeon X,2,amx_bf16,2.13.0,3.11.7,abc,cpu,bf16,1,2\n"
-        "4,4000,2026-12-16T21:40:00+00:00,resume,AMD EPYC,2,avx2,2.13.0,3.11.7,def,cpu,fp32,1,2\n")
+        "8,8000,2026-12-16T21:40:00+00:00,resume,AMD EPYC,2,avx2,2.13.0,3.11.7,def,cpu,fp32,1,2\n")
     (sweep / "no-segments").mkdir()  # a run from before segments.csv: skipped
     md, rows = tables.segments_table(sweep)
-    assert [(r["frames_from"], r["frames_to"], r["iterations"]) for r in rows] == [(0, 4000, 4), (4000, 7000, 3)]
-    assert rows[0]["hours"] == pytest.approx(4 * 0.5 / 3600) and rows[1]["hours"] == pytest.approx(3 * 1.25 / 3600)
-    assert rows[0]["median_fps"] == 2000 and rows[1]["median_fps"] == 800
-    assert "| baseline-s0 | 2026-12-16 21:40 | resume | 4,000-7,000 | 3 |" in md
+    assert [(r["frames_from"], r["frames_to"], r["iterations"]) for r in rows] == [(0, 8000, 8), (8000, 14000, 6)]
+    assert rows[0]["hours"] == pytest.approx(8 * 0.5 / 3600) and rows[1]["hours"] == pytest.approx(130 / 3600)
+    assert rows[0]["paused_hours"] == 0 and rows[1]["paused_hours"] == pytest.approx(40 / 3600)  # 100 - 10 x 6 s
+    assert rows[0]["median_fps"] == 2000 and rows[1]["median_fps"] == 170
+    assert "| baseline-s0 | 2026-12-16 21:40 | resume | 8,000-14,000 | 6 | 0.04 | 0.01 | 170 |" in md
     assert "AMD EPYC | 2 | avx2 | fp32, 2 threads | def |" in md
+    hours, paused = tables._wall_hours(d)  # Table II's wall time: training less the pause
+    assert hours == pytest.approx((4 + 130 - 40) / 3600) and paused == pytest.approx(40 / 3600)
+    (d / "segments.csv").unlink()  # without segments.csv one stretch: the median is 0.5 s, all 6 s ones count
+    assert tables._wall_hours(d)[1] == pytest.approx((5 * 1 + 95) / 3600)
 
 
 def test_windows_table_counts_episodes_per_window(tmp_path):
