@@ -264,8 +264,9 @@ def segments_table(sweep: Path) -> tuple[str, list[dict]]:
 
 
 def _frames_label(frames: float, step: float) -> str:
-    """3000000 -> '3', 19722240 -> '19.7' (in millions) for windows of 0.1M frames and more; else '1,024'."""
-    return f"{frames / 1e6:.1f}".removesuffix(".0") if step >= 1e5 else f"{frames:,.0f}"
+    """3000000 -> '3', 24750080 -> '24.75', 19722240 -> '19.72' (millions) for windows of 0.1M frames and more;
+    else '1,024'."""
+    return f"{frames / 1e6:.2f}".rstrip("0").rstrip(".") if step >= 1e5 else f"{frames:,.0f}"
 
 
 def _mean(vals: list[float]) -> float | None:
