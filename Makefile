@@ -89,13 +89,14 @@ paper-protocol: $(STAMP)  ## the paper-protocol run of one reward: `make paper-p
 	$(PY) -m wbc.run +experiment=paper_protocol_gap reward=$(reward) seed=0 progress=false budget.learner_threads=2 \
 		hydra.run.dir=$(PP)/$(reward)-s0
 
-paper-protocol-report: $(STAMP)  ## Table II, Fig. 6, diagnostics, segments, per-3M and evaluation tables of the paper-protocol runs
+paper-protocol-report: $(STAMP)  ## Table II, Fig. 6, diagnostics, segments, per-3M, evaluation and resume tables of the paper-protocol runs
 	@for e in gap gap_test; do test -f $(PP)/scripted/eval-$$e.json || $(PY) -m wbc.evaluate policy=scripted \
 		eval_env=$$e tolerances=[0.05] episodes=100 out=$(PP)/scripted/eval-$$e.json || exit 1; done
 	$(PY) experiments/tables.py table2 $(PP) --out $(RESULTS) --label '{reward} (paper protocol, {frames_m})'
 	$(PY) experiments/tables.py segments $(PP) --out $(RESULTS)
 	$(PY) experiments/tables.py windows $(PP) --out $(RESULTS)
 	$(PY) experiments/tables.py evals $(PP) --out $(RESULTS)
+	$(PY) experiments/tables.py resumes $(PP) --out $(RESULTS)
 	$(PY) experiments/plots.py $(PP) --out $(RESULTS) --name paper_protocol --paper-marks --diagnostics
 
 tables: table1 table2  ## both tables

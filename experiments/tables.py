@@ -6,6 +6,7 @@
     python experiments/tables.py segments experiments/results/paper_protocol   [--out experiments/results]
     python experiments/tables.py windows experiments/results/paper_protocol    [--step 3e6] [--out ...]
     python experiments/tables.py evals experiments/results/paper_protocol      [--out experiments/results]
+    python experiments/tables.py resumes experiments/results/paper_protocol    [--step 3e5] [--out ...]
 
 Each run directory of a sweep holds .hydra/config.yaml (reward, seed, budget) and eval-<env>.json (from training's
 after-training evaluation or `python -m wbc.evaluate`); `<sweep>/scripted/eval-<env>.json` holds the scripted
@@ -25,6 +26,10 @@ the window's end. The per-window tables of experiments/results/paper_protocol/RE
 `evals`: every evaluation file of the directory's runs (and of `scripted/`), in full: per env and action mode the
 success rate at each evaluated tolerance with its 95 % Wilson interval, how the episodes ended and the mean final
 end-effector-to-goal distance of the unsuccessful ones, with the checkpoint's frames.
+
+`resumes`: for every resume of a run (segments.csv), how the episodes of the `--step` frames before and after it
+ended, their total-variation distance, and the same distance at the run's other boundaries for comparison. A resume
+restarts every sim from a reset (the sims' state is not checkpointed), which can shift a near-deterministic policy.
 """
 
 from __future__ import annotations
@@ -326,6 +331,77 @@ def windows_table(sweep: Path, step: float) -> tuple[str, list[dict]]:
     return "\n".join(lines) + "\n", rows
 
 
+ENDINGS = ("success", "collision", "joint_limit", "timeout")
+
+
+def _ending_mix(eps: list[tuple[int, str]], lo: float, hi: float) -> tuple[int, dict[str, float]]:
+    """(episodes, fraction per ending) of the episodes that ended in frames (lo, hi]."""
+    ends = Counter(t for f, t in eps if lo < f <= hi)
+    n = sum(ends.values())
+    return n, {k: ends[k] / n if n else 0.0 for k in ENDINGS}
+
+
+def _tv(p: dict[str, float], q: dict[str, float]) -> float:
+    """Total-variation distance of two ending mixes: 0 = the same, 1 = no ending in common."""
+    return 0.5 * sum(abs(p[k] - q[k]) for k in ENDINGS)
+
+
+def resumes_table(sweep: Path, span: float) -> tuple[str, list[dict]]:
+    """Markdown and rows: for every resume of each run under `sweep` (segments.csv), how the episodes of the `span`
+    frames before it ended against those of the `span` frames after it (total-variation distance), and where that
+    distance lies among the same distance at every other multiple of `span` of the run (boundaries closer than
+    2 x span to a resume excluded): does continuing a run shift what its policy does more than training on does?"""
+    rows = []
+    for d, segs, _ in _runs_with(sweep, "segments.csv"):
+        eps = [(int(r["frame"]), r["termination"]) for r in _read_csv(d / "episodes.csv")]
+        if not eps:
+            continue
+        top = max(f for f, _ in eps)
+        every = [int(s["frames"]) for s in segs if s["kind"] == "resume"]
+        resumes = [r for r in every if span <= r <= top - span]  # those with a full window each side
+        if not resumes:
+            continue
+        others = []
+        b = span
+        while b <= top - span:
+            if all(abs(b - r) >= 2 * span for r in every):
+                n0, p0 = _ending_mix(eps, b - span, b)
+                n1, p1 = _ending_mix(eps, b, b + span)
+                if n0 and n1:
+                    others.append(_tv(p0, p1))
+            b += span
+        for r in resumes:
+            n0, before = _ending_mix(eps, r - span, r)
+            n1, after = _ending_mix(eps, r, r + span)
+            tv = _tv(before, after) if n0 and n1 else None
+            rows.append({"run": d.name, "resume_frames": r, "episodes_before": n0, "episodes_after": n1,
+                         **{f"before_{k}": before[k] for k in ENDINGS}, **{f"after_{k}": after[k] for k in ENDINGS},
+                         "tv": tv, "other_boundaries": len(others),
+                         "others_median_tv": statistics.median(others) if others else None,
+                         "share_of_others_at_least": (sum(o >= tv for o in others) / len(others)
+                                                      if others and tv is not None else None)})
+
+    def mix(r, side):  # counts, largest first
+        n = r[f"episodes_{side}"]
+        counts = sorted(((round(r[f"{side}_{k}"] * n), k.replace("_", " ")) for k in ENDINGS), key=lambda x: -x[0])
+        return ", ".join(f"{c:,} {k}" for c, k in counts if c)
+
+    lines = [f"# Episode endings around each resume: `python experiments/tables.py resumes {sweep} --step {span:g}`",
+             "", f"Before / after: the episodes that ended in the {span:,.0f} frames before and after the resume, by "
+             "how they ended. TV: their total-variation distance (0 = the same mix, 1 = nothing in common). Others: the same "
+             f"distance at every other multiple of {span:,.0f} frames of the run (those within {2 * span:,.0f} "
+             "frames of a resume left out), their median and the share of them at least as large as the resume's.",
+             "", "| run | resume at | before | after | TV | others: median TV | others: share >= TV |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        tv = "-" if r["tv"] is None else f"{r['tv']:.2f}"
+        med = "-" if r["others_median_tv"] is None else f"{r['others_median_tv']:.2f} (of {r['other_boundaries']})"
+        share = "-" if r["share_of_others_at_least"] is None else f"{r['share_of_others_at_least']:.0%}"
+        lines.append(f"| {r['run']} | {r['resume_frames']:,} | {r['episodes_before']:,}: {mix(r, 'before') or '-'} | "
+                     f"{r['episodes_after']:,}: {mix(r, 'after') or '-'} | {tv} | {med} | {share} |")
+    return "\n".join(lines) + "\n", rows
+
+
 def _pct(v: float) -> str:
     """0.037 -> '3.7', 0.0 -> '0', 0.94 -> '94' (percent, one decimal at most)."""
     return f"{v * 100:.1f}".removesuffix(".0")
@@ -395,13 +471,14 @@ def evals_table(sweep: Path) -> tuple[str, list[dict]]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("kind", choices=["table1", "table2", "segments", "windows", "evals"])
+    ap.add_argument("kind", choices=["table1", "table2", "segments", "windows", "evals", "resumes"])
     ap.add_argument("sweep", type=Path)
     ap.add_argument("--out", type=Path, default=Path("experiments/results"))
     ap.add_argument("--label", default=None,
                     help="method name of learned rows, e.g. '{reward} (paper protocol, {frames_m})'; fields: reward, "
                          "agent, budget, frames_m")
-    ap.add_argument("--step", type=float, default=3e6, help="windows: frames per window (default 3e6)")
+    ap.add_argument("--step", type=float, default=None,
+                    help="windows: frames per window (default 3e6); resumes: frames each side (default 3e5)")
     args = ap.parse_args()
     if not args.sweep.is_dir():
         ap.error(f"sweep directory {args.sweep} does not exist")
@@ -410,6 +487,8 @@ def main() -> None:
             args.label.format(reward="", agent="", budget="", frames_m="")
         except (KeyError, IndexError, ValueError) as e:
             ap.error(f"--label {args.label!r}: unknown or malformed field ({e})")
+    if args.step is None:
+        args.step = 3e5 if args.kind == "resumes" else 3e6
     if args.step <= 0:
         ap.error(f"--step {args.step:g}: must be a positive number of frames")
     if args.kind == "evals":
@@ -417,6 +496,11 @@ def main() -> None:
         if not rows:
             ap.error(f"no run under {args.sweep} has an eval-*.json")
         name = f"evals_{args.sweep.name}"
+    elif args.kind == "resumes":
+        md, rows = resumes_table(args.sweep, args.step)
+        if not rows:
+            ap.error(f"no run under {args.sweep} has a resume with --step {args.step:g} frames of episodes each side")
+        name = f"resumes_{args.sweep.name}"
     elif args.kind == "windows":
         md, rows = windows_table(args.sweep, args.step)
         if not rows:

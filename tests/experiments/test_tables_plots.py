@@ -205,3 +205,26 @@ def test_evals_table_lists_every_cell_with_its_interval_and_endings(tmp_path):
             "0.5 m: 60 collision, 40 success; 0.05 m: 100 collision | 0.5 m: 1.25 m; 0.05 m: 1.50 m |") in md
     assert "| baseline-s0 | 30,000,768 | gap | greedy | 100 | 0% [0, 3.7] | 0% [0, 3.7] | 100 timeout | 2.00 m |" in md
     assert "| scripted | - | gap | scripted | 100 | - | 100% [50, 3.7] | 100 success | - |" in md
+
+
+def test_resumes_table_compares_the_endings_around_a_resume_with_the_other_boundaries(tmp_path):
+    """A run whose episodes all time out until a resume at 4,000 frames and all collide after it: distance 1 at the
+    resume, 0 at every other boundary of 1,000 frames (those within 2,000 of the resume left out); a resume closer
+    to the run's start than one window is skipped."""
+    d = tmp_path / "sweep" / "baseline-s0"
+    d.mkdir(parents=True)
+    eps = ["frame,sim,return,length,success,termination,tolerance"]
+    eps += [f"{f},0,-1,10,0,{'timeout' if f <= 4000 else 'collision'},0.5" for f in range(250, 10001, 250)]
+    (d / "episodes.csv").write_text("\n".join(eps) + "\n")
+    (d / "metrics.csv").write_text("iteration,frames\n1,10000\n")
+    (d / "segments.csv").write_text("iteration,frames,started_at,kind\n0,0,2026-12-15T16:00:00+00:00,start\n"
+                                    "1,500,2026-12-15T17:00:00+00:00,resume\n"
+                                    "4,4000,2026-12-16T17:00:00+00:00,resume\n")
+    md, rows = tables.resumes_table(tmp_path / "sweep", 1000)
+    assert len(rows) == 1  # the resume at 500 frames has no full window before it
+    (r,) = rows
+    assert (r["resume_frames"], r["episodes_before"], r["episodes_after"]) == (4000, 4, 4)
+    assert (r["before_timeout"], r["after_collision"], r["tv"]) == (1.0, 1.0, 1.0)
+    # boundaries 1,000 ... 9,000 less those within 2,000 frames of either resume (1,000, 2,000; 3,000-5,000)
+    assert r["other_boundaries"] == 4 and r["others_median_tv"] == 0.0 and r["share_of_others_at_least"] == 0.0
+    assert "| baseline-s0 | 4,000 | 4: 4 timeout | 4: 4 collision | 1.00 | 0.00 (of 4) | 0% |" in md
