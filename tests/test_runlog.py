@@ -54,3 +54,26 @@ def test_paused_seconds_counts_only_the_excess_over_ten_median_iterations():
     assert paused_seconds([1.0, 1.2, 0.9, 3.0, 9.5]) == 0.0  # slow iterations, not pauses
     assert paused_seconds([1.0, 1.0, 1.0, 30.0, 12.0]) == pytest.approx(20.0 + 2.0)
     assert paused_seconds([1.0, 1.0, 1.0, 30.0], factor=20) == pytest.approx(10.0)
+
+
+def test_metrics_csv_writes_floats_that_give_back_every_float32(tmp_path):
+    """9 significant digits: a float32 loss reads back as the same float32, a timer to 9 digits, ints and empties
+    as they were; resuming keeps the rows up to the checkpoint's iteration."""
+    import csv
+
+    import numpy as np
+
+    from wbc.runlog import MetricsCSV
+
+    loss = float(np.float32(0.15514603))  # as a float32 statistic reaches the CSV
+    out = MetricsCSV(tmp_path / "metrics.csv")
+    out.write({"iteration": 1, "frames": 2048, "loss": loss, "time": 2.5864458970027044, "kl": float("nan"),
+               "note": None})
+    out.write({"iteration": 2, "frames": 4096, "loss": -loss, "time": 1 / 3, "kl": 0.0, "note": None})
+    text = (tmp_path / "metrics.csv").read_text().splitlines()
+    assert text == ["iteration,frames,loss,time,kl,note", "1,2048,0.155146033,2.5864459,,",
+                    "2,4096,-0.155146033,0.333333333,0,"]
+    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
+    assert np.float32(float(rows[0]["loss"])) == np.float32(loss)  # the float32 it was, bit for bit
+    MetricsCSV(tmp_path / "metrics.csv", resume_iteration=1)
+    assert (tmp_path / "metrics.csv").read_text().splitlines() == text[:2]

@@ -206,8 +206,13 @@ class MetricsCSV:
 
 
 def _fmt(v: Any) -> Any:
+    """A CSV cell: empty for None / NaN; a float with 9 significant digits, which gives back every float32 (the
+    losses and statistics) exactly and a timer of under 100 s to 0.1 us or better, at about 2/3 of the size of
+    Python's 17 digits."""
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return ""
+    if isinstance(v, float):
+        return format(v, ".9g")
     return v
 
 
