@@ -352,7 +352,8 @@ def resumes_table(sweep: Path, span: float) -> tuple[str, list[dict]]:
     distance lies among the same distance at every other multiple of `span` of the run (boundaries closer than
     2 x span to a resume excluded): does continuing a run shift what its policy does more than training on does?"""
     rows = []
-    for d, segs, _ in _runs_with(sweep, "segments.csv"):
+    for d in sorted(p for p in sweep.iterdir() if (p / "segments.csv").is_file()):
+        segs = _read_csv(d / "segments.csv")
         eps = [(int(r["frame"]), r["termination"]) for r in _read_csv(d / "episodes.csv")]
         if not eps:
             continue
@@ -388,8 +389,8 @@ def resumes_table(sweep: Path, span: float) -> tuple[str, list[dict]]:
 
     lines = [f"# Episode endings around each resume: `python experiments/tables.py resumes {sweep} --step {span:g}`",
              "", f"Before / after: the episodes that ended in the {span:,.0f} frames before and after the resume, by "
-             "how they ended. TV: their total-variation distance (0 = the same mix, 1 = nothing in common). Others: the same "
-             f"distance at every other multiple of {span:,.0f} frames of the run (those within {2 * span:,.0f} "
+             "how they ended. TV: their total-variation distance (0 = the same mix, 1 = nothing in common). Others: "
+             f"the same distance at every other multiple of {span:,.0f} frames of the run (those within {2 * span:,.0f} "
              "frames of a resume left out), their median and the share of them at least as large as the resume's.",
              "", "| run | resume at | before | after | TV | others: median TV | others: share >= TV |",
              "|---|---|---|---|---|---|---|"]
