@@ -216,3 +216,24 @@ def test_start_curriculum_run_records_its_library_and_logs_the_fraction(tmp_path
         episodes = list(csv.DictReader(f))
     # starts at the end of solved episodes: short episodes, most of them successes at 0.5 m
     assert episodes and sum(int(e["success"]) for e in episodes) > 0
+
+
+def test_curriculum_schedule_reaches_both_workers_and_resumes(tmp_path):
+    """A linear schedule of the episode timeout over frames, two worker processes: every timed-out episode lasted
+    the timeout in force when it ended; the values are logged, checkpointed and continue after a resume."""
+    d = tmp_path / "run"
+    term = "curriculum.terms.timeout"
+    run(d, "budget.num_workers=2", "budget.sims_per_worker=2", "budget.steps_per_sim=64", "budget.frames=1024",
+        "logger=csv", "agent=ppo_fast", f"+{term}.param=timeout_s", f"+{term}.kind=linear", f"+{term}.start=1.0",
+        f"+{term}.end=2.0", f"+{term}.steps=2", f"+{term}.span_frames=1024")
+    r = rows(d)
+    assert [float(x["curriculum/timeout"]) for x in r] == [1.0, 1.0, 1.5, 1.5]
+    with open(d / "episodes.csv", newline="") as f:
+        episodes = list(csv.DictReader(f))
+    lengths = {int(e["length"]) for e in episodes if e["termination"] == "timeout"}
+    assert 25 in lengths and lengths <= {25, 38}  # 1.0 s and 1.5 s at 0.04 s per step
+    state = torch.load(d / "checkpoints" / "latest.pt", weights_only=True)
+    assert state["curricula"]["timeout"]["value"] == 2.0
+    subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", "budget.frames=1536"], capture_output=True,
+                   text=True, timeout=300, check=True)
+    assert [float(x["curriculum/timeout"]) for x in rows(d)][4:] == [2.0, 2.0]

@@ -8,6 +8,7 @@ returns the first problem as one line naming the key, before anything is built.
 from __future__ import annotations
 
 import math
+import types
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional
 
@@ -59,6 +60,50 @@ class AdrCfg:
     grow_at: float = 0.10
     window: int = 5
     update_every: int = 1
+    after: Optional[str] = None  # a curriculum term the ADR waits for (it acts once that term is done)
+
+
+@dataclass
+class CurriculumTermCfg:
+    """One curriculum over an env parameter (wbc.curriculum.adr): `levels` (the ADR's success-rate rule) or `linear`
+    (a schedule over frames)."""
+
+    param: str = MISSING  # tolerance_m | timeout_s | prob_new_layout | prob_proceed | scene.<field>[.<0|1>]
+    kind: str = "levels"
+    start: float = MISSING
+    end: float = MISSING
+    steps: int = 10  # levels: steps from start to end; linear: equal jumps (0: smooth)
+    advance_at: float = 0.63
+    retreat_at: float = 0.10
+    window: int = 5
+    update_every: int = 1
+    after: Optional[str] = None  # levels: act only once this curriculum ("start", "tolerance" or a term) is done
+    begin_frames: int = 0  # linear: the value leaves `start` here...
+    span_frames: int = 1  # ...and reaches `end` this many frames later
+
+
+@dataclass
+class CurriculumCfg:
+    # name -> CurriculumTermCfg's fields; a plain mapping so that a term can be added from the command line
+    # (`+curriculum.terms.<name>={param: timeout_s, kind: linear, ...}`); `curriculum_terms` checks each one
+    terms: Dict[str, Any] = field(default_factory=dict)
+
+
+def curriculum_terms(cfg) -> dict[str, dict]:
+    """`curriculum.terms` with every term checked against `CurriculumTermCfg` (unknown keys, types, missing values)
+    and completed with its defaults; a bad term raises one ValueError naming its key."""
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    out = {}
+    for name, t in (cfg.curriculum.terms or {}).items():
+        try:
+            node = OmegaConf.merge(OmegaConf.structured(CurriculumTermCfg), t)
+            out[str(name)] = OmegaConf.to_container(node, throw_on_missing=True)
+        except OmegaConfBaseException as e:
+            msg = str(e).splitlines()[0]
+            raise ValueError(f"curriculum.terms.{name}: {msg}") from None
+    return out
 
 
 @dataclass
@@ -139,6 +184,7 @@ class Config:
     reward: RewardCfg = MISSING
     adr: AdrCfg = MISSING
     start: StartCfg = field(default_factory=StartCfg)
+    curriculum: CurriculumCfg = field(default_factory=CurriculumCfg)
     agent: AgentCfg = MISSING
     budget: BudgetCfg = MISSING
     logger: LoggerCfg = MISSING
@@ -258,9 +304,55 @@ def check(cfg) -> str | None:
             return f"evaluation.envs: unknown env {name!r} (known: {', '.join(options('env'))})"
     if any(t <= 0 for t in cfg.evaluation.tolerances):
         return f"evaluation.tolerances={list(cfg.evaluation.tolerances)} must be positive"
+    if (msg := _check_curricula(cfg)) is not None:
+        return msg
     batch = cfg.budget.num_workers * cfg.budget.sims_per_worker * cfg.budget.steps_per_sim
     minibatches = cfg.budget.minibatches or cfg.agent.minibatches
     if batch % minibatches:
         return (f"budget: frames per batch {batch} (num_workers x sims_per_worker x steps_per_sim) is not divisible "
                 f"by minibatches={minibatches}")
+    return None
+
+
+def _check_curricula(cfg) -> str | None:
+    """The curriculum terms' kinds, numbers and gates (their parameter names are checked against the env's typed
+    config in wbc.run, where it is built)."""
+    try:
+        terms = {n: types.SimpleNamespace(**t) for n, t in curriculum_terms(cfg).items()}
+    except ValueError as e:
+        return str(e)
+    names = {"start", "tolerance", *terms}
+    if "start" in terms or "tolerance" in terms:
+        return "curriculum.terms: 'start' and 'tolerance' are the start curriculum's and the ADR's names"
+    for name, t in terms.items():
+        key = f"curriculum.terms.{name}"
+        if t.kind not in ("levels", "linear"):
+            return f"{key}.kind={t.kind!r} not in (levels, linear)"
+        if t.param == "tolerance_m" and cfg.adr.enabled:
+            return f"{key}.param=tolerance_m: the tolerance ADR drives it (adr=fixed to schedule it here)"
+        if t.kind == "levels":
+            for k in ("steps", "window", "update_every"):
+                if getattr(t, k) < 1:
+                    return f"{key}.{k}={getattr(t, k)} must be >= 1"
+            if not 0.0 <= t.retreat_at < t.advance_at <= 1.0:
+                return f"{key}: need 0 <= retreat_at ({t.retreat_at}) < advance_at ({t.advance_at}) <= 1"
+            if t.after is not None and (t.after not in names or t.after == name):
+                return f"{key}.after={t.after!r}: not another curriculum (known: {', '.join(sorted(names))})"
+        else:
+            if t.after is not None:
+                return f"{key}.after: a linear schedule follows the frame count, not another curriculum"
+            if t.steps < 0 or t.begin_frames < 0 or t.span_frames < 1:
+                return f"{key}: need steps >= 0, begin_frames >= 0 and span_frames >= 1"
+    if cfg.adr.after is not None and cfg.adr.after not in terms:
+        return f"adr.after={cfg.adr.after!r}: no such curriculum term (known: {', '.join(terms) or 'none'})"
+    # gates must not wait on each other in a circle
+    gate = {n: t.after for n, t in terms.items()}
+    gate["tolerance"] = cfg.adr.after
+    for n in gate:
+        seen, cur = {n}, gate[n]
+        while cur is not None and cur in gate:
+            if cur in seen:
+                return f"curriculum: {n} waits for itself through 'after' ({cur})"
+            seen.add(cur)
+            cur = gate[cur]
     return None

@@ -113,6 +113,7 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
             print(f"warning: resuming with the stored config; ignored overrides: {' '.join(ignored)}",
                   file=sys.stderr)
     plain = OmegaConf.to_container(cfg, resolve=True)
+    plain["curriculum"] = {"terms": schema.curriculum_terms(cfg)}  # each term with its defaults
     import torch.multiprocessing as mp  # heavy imports only after the config is known to be good
 
     from wbc.train import env_cfg, train
@@ -123,9 +124,15 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
     from wbc.runlog import CheckpointError
 
     try:
-        env_cfg(plain)  # the sims' typed config, checked before anything starts
+        sims = env_cfg(plain)  # the sims' typed config, checked before anything starts
     except ValueError as e:
         _fail(str(e))
+    for name, t in plain.get("curriculum", {}).get("terms", {}).items():
+        try:  # each curriculum's parameter exists for this env, and both ends are allowed values
+            for v in (t["start"], t["end"]):
+                sims.with_param(t["param"], v)
+        except ValueError as e:
+            _fail(f"curriculum.terms.{name}: {e}")
     try:
         result = train(plain, run_dir)
     except CheckpointError as e:  # unusable checkpoint on resume, or a save that failed (full disk)

@@ -30,7 +30,7 @@ from tqdm import tqdm
 from wbc.agent.models import actor_critic_for
 from wbc.agent.ppo import learning_rate, make_loss, make_optimizer, pick_precision
 from wbc.agent.reward_scaling import RewardScaler
-from wbc.curriculum.adr import ToleranceADR
+from wbc.curriculum.adr import ToleranceADR, build_curricula
 from wbc.curriculum.starts import StartCurriculum, record_library
 from wbc.envs.batched import make_batched_env
 from wbc.envs.config import WBCEnvCfg
@@ -78,13 +78,34 @@ def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed
     return collector
 
 
-def _push(collector, method: str, value: float, num_workers: int) -> None:
-    """Call `method(value)` on every sim in every worker before the next batch is collected (the ADR tolerance,
-    the start curriculum's fraction)."""
+def _push(collector, num_workers: int, method: str, *args) -> None:
+    """Call `method(*args)` on every sim in every worker before the next batch is collected (the ADR tolerance,
+    the start curriculum's fraction, a curriculum's parameter)."""
     if num_workers == 1:
-        getattr(collector.env, method)(value)
+        getattr(collector.env, method)(*args)
     else:
-        collector.map_fn(f"env.{method}", list_of_args=[(value,)] * num_workers)
+        collector.map_fn(f"env.{method}", list_of_args=[args] * num_workers)
+
+
+def _push_curricula(collector, num_workers: int, adr, starts, curricula) -> None:
+    _push(collector, num_workers, "set_tolerance", adr.tolerance)
+    if starts.enabled:
+        _push(collector, num_workers, "set_start_fraction", starts.fraction)
+    for c in curricula:
+        _push(collector, num_workers, "set_param", c.param, c.value)
+
+
+def _update_curricula(adr, starts, curricula, outcomes, frames: int) -> None:
+    """One iteration's decision of every curriculum; a gated one (`after`) acts only once its gate is done. The
+    tolerance ADR acts once the start curriculum is done (and its own gate, `adr.after`)."""
+    done = {"start": starts.done, "tolerance": adr.done, **{c.name: c.done for c in curricula}}
+    for c in curricula:
+        if c.after is None or done[c.after]:
+            c.update(outcomes, frames)
+    if not starts.done:
+        starts.update(outcomes)
+    elif adr.after is None or done[adr.after]:
+        adr.update(outcomes)
 
 
 def _episode_rows(batch: TensorDict, frames_before: int) -> list[dict]:
@@ -180,7 +201,9 @@ def _train(cfg: dict, run_dir: Path) -> dict:
                          else contextlib.nullcontext)
     a = cfg["adr"]
     adr = ToleranceADR(a["tolerance_start_m"], a["tolerance_end_m"], a["steps"], a["shrink_at"], a["grow_at"],
-                       a["window"], num_sims=num_sims, enabled=a["enabled"], update_every=a["update_every"])
+                       a["window"], num_sims=num_sims, enabled=a["enabled"], update_every=a["update_every"],
+                       after=a.get("after"))
+    curricula = build_curricula(cfg.get("curriculum", {}).get("terms", {}), num_sims)
     st = cfg["start"]
     starts = StartCurriculum(st["step"], st["advance_at"], st["retreat_at"], st["window"], num_sims,
                              enabled=st["enabled"])
@@ -199,6 +222,11 @@ def _train(cfg: dict, run_dir: Path) -> dict:
         adr.load_state_dict(state["adr"])
         if starts.enabled:
             starts.load_state_dict(state["start"])
+        for c in curricula:
+            if c.name in state.get("curricula", {}):
+                c.load_state_dict(state["curricula"][c.name])
+            else:
+                log.warning("resume: the checkpoint has no state of curriculum %s; it starts at %g", c.name, c.value)
         wandb_id = state.get("wandb_id")
     elif cfg.get("fork"):
         # a new run that starts where another one stands (same env, reward and network), with this run's ADR,
@@ -259,11 +287,11 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     # reset happens inside the collector, so the start curriculum's fraction goes in with their constructor.
     if library:
         sim_cfg = sim_cfg.replace(start_library=str(library), start_fraction=starts.fraction)
+    for c in curricula:  # the first episodes already run under the curricula's values
+        sim_cfg = sim_cfg.with_param(c.param, c.value)
     collector = _collector(cfg, policy, frames_per_batch, math.ceil(remaining / frames_per_batch) * frames_per_batch,
                            seed=cfg["seed"] + 1009 * iteration, sim_cfg=sim_cfg)
-    _push(collector, "set_tolerance", adr.tolerance, budget["num_workers"])
-    if starts.enabled:
-        _push(collector, "set_start_fraction", starts.fraction, budget["num_workers"])
+    _push_curricula(collector, budget["num_workers"], adr, starts, curricula)
     buffer = ReplayBuffer(storage=LazyTensorStorage(frames_per_batch, device=device),
                           sampler=SamplerWithoutReplacement(), batch_size=minibatch_size)
     # what ClipPPOLoss reads from a minibatch: the buffer holds only these (a missing one fails the loss loudly);
@@ -323,17 +351,14 @@ def _train(cfg: dict, run_dir: Path) -> dict:
             # ------------------------------------------------------ curriculum
             episode_stats, outcomes = _episode_metrics(batch.cpu(), term_names)
             tol_used, start_used = adr.tolerance, starts.fraction
-            if starts.done:  # the tolerance ADR acts once the start curriculum has reached the spawn
-                adr.update(outcomes)
-            else:
-                starts.update(outcomes)
-            _push(collector, "set_tolerance", adr.tolerance, budget["num_workers"])
-            if starts.enabled:
-                _push(collector, "set_start_fraction", starts.fraction, budget["num_workers"])
+            curricula_used = {f"curriculum/{c.name}": c.value for c in curricula}
+            _update_curricula(adr, starts, curricula, outcomes, frames)
+            _push_curricula(collector, budget["num_workers"], adr, starts, curricula)
             # ------------------------------------------------------ log
             row = {"iteration": iteration, "frames": frames, "adr/tolerance": tol_used,
                    "adr/next_tolerance": adr.tolerance, "adr/success_rate": adr.success_rate, "lr": lr,
-                   "start/fraction": start_used, "start/success_rate": starts.success_rate,
+                   "start/fraction": start_used, "start/success_rate": starts.success_rate, **curricula_used,
+                   **{f"curriculum/{c.name}/success_rate": c.success_rate for c in curricula},
                    "time/fps": batch.numel() / (collect_s + learn_s + other_s),
                    "time/collect_fps": batch.numel() / collect_s,
                    "time/collect_s": collect_s, "time/learn_s": learn_s, "time/other_s": other_s,
@@ -354,7 +379,7 @@ def _train(cfg: dict, run_dir: Path) -> dict:
                      "iteration": iteration, "torch_rng": torch.get_rng_state(), "config": cfg,
                      "wandb_id": wandb_run.id if wandb_run else None,
                      "reward_scaler": reward_scaler.state_dict() if reward_scaler is not None else None,
-                     "start": starts.state_dict()}
+                     "start": starts.state_dict(), "curricula": {c.name: c.state_dict() for c in curricula}}
             atomic_torch_save(state, run_dir / "checkpoints" / "latest.pt")
             if iteration % cfg["checkpoint_every"] == 0:
                 atomic_torch_save(state, run_dir / "checkpoints" / f"iter_{iteration:06d}.pt")

@@ -221,3 +221,25 @@ def test_observation_layout(make_env):
     np.testing.assert_allclose(obs[10:], clean, atol=1e-5)
     low, high = u.obs_norm_low, u.obs_norm_high
     assert low[10] == 0.5 and high[10] == 5.0 and high[0] == 20.0 and high[3] == 0.1
+
+
+def test_set_param_changes_the_next_spawns_and_names_a_bad_parameter():
+    env = gym.make("wbc/Corridor-v0", prob_proceed=0.0)
+    u = env.unwrapped
+    u.set_param("scene.spawn_range_x_m", 0.5)
+    assert u.param("scene.spawn_range_x_m") == 0.5
+    for k in range(10):
+        env.reset(seed=k)
+        # the base spawns within 0.5 m of the goal along the corridor (link0 sits 0.317 m ahead of the base)
+        assert abs(u.robot.link0_xy()[0] - u.scene.goal[0]) <= 0.5 + 0.317 + 1e-9
+    u.set_param("timeout_s", 2.0)
+    assert u.max_steps == 50 and u.param("timeout_s") == 2.0
+    u.set_param("scene.shelf_gap_m.1", 2.0)
+    assert u.scene_p.shelf_gap_m == (-0.5, 2.0)
+    for name, value, match in [("scene.nope", 1.0, "no field 'nope'"), ("scene.spawn_range_x_m", -1.0, "positive"),
+                               ("foo", 1.0, "not one of"), ("scene.length_m", 3.0, "range takes an index"),
+                               ("timeout_s", 0.0, "timeout_s")]:
+        with pytest.raises(ValueError, match=match):
+            u.set_param(name, value)
+    assert u.param("scene.spawn_range_x_m") == 0.5  # a refused value changes nothing
+    env.close()

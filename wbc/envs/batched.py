@@ -73,6 +73,14 @@ class BatchedWBCEnv(EnvBase):
         for s in self.sims:
             s.set_start_fraction(fraction)
 
+    def set_param(self, name: str, value: float) -> None:
+        """A curriculum's parameter on every sim (`WBCEnv.set_param`)."""
+        for s in self.sims:
+            s.set_param(name, value)
+
+    def get_param(self, name: str) -> float:
+        return self.sims[0].param(name)
+
     def get_tolerance(self) -> float:
         return self.sims[0].tolerance_m
 

@@ -34,6 +34,8 @@ SCENES = ("corridor", "gap", "gap_test")
 HOLD_SHAPES = ("linear", "quadratic")
 ROBOT_FROM_REWARD = ("joint_limit_mode", "clamp_mode", "clamp_eps_rad")  # the reward variant sets these
 RENDER_MODES = (None, "rgb_array")
+# numeric fields a curriculum may change between episodes (besides the scene generator's, `scene.<field>`)
+TOP_LEVEL_PARAMS = ("tolerance_m", "timeout_s", "prob_new_layout", "prob_proceed")
 
 
 # ---------------------------------------------------------------------------------------------- field checks
@@ -252,6 +254,50 @@ class WBCEnvCfg:
     def replace(self, **changes: Any) -> WBCEnvCfg:
         """A copy with some fields changed (checked again as a new config)."""
         return dataclasses.replace(self, **changes)
+
+    def with_param(self, name: str, value: float) -> WBCEnvCfg:
+        """A copy with one numeric parameter a curriculum drives set to `value` (checked again, so an out-of-range
+        value raises the field's one-line ValueError). `name` is one of `TOP_LEVEL_PARAMS`, `scene.<field>` for a
+        number of the scene generator, or `scene.<field>.<i>` for one end of a range (`scene.shelf_gap_m.1`)."""
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{name}: {value!r} is not a number")
+        value = float(value)
+        if name in TOP_LEVEL_PARAMS:
+            return self.replace(**{name: value})
+        parts = name.split(".")
+        if parts[0] != "scene" or len(parts) not in (2, 3):
+            raise ValueError(f"curriculum parameter {name!r}: not one of {', '.join(TOP_LEVEL_PARAMS)}, "
+                             f"scene.<field> or scene.<field>.<index>")
+        p = self.scene_params
+        names = {f.name for f in dataclasses.fields(p)}
+        if parts[1] not in names:
+            raise ValueError(f"curriculum parameter {name!r}: {type(p).__name__} has no field {parts[1]!r} "
+                             f"(scene {self.scene!r})")
+        current = getattr(p, parts[1])
+        if len(parts) == 2:
+            if isinstance(current, bool) or not isinstance(current, (int, float)):
+                raise ValueError(f"curriculum parameter {name!r}: {current!r} is not a number "
+                                 f"(a range takes an index: {name}.0 or {name}.1)")
+            new = type(current)(value) if isinstance(current, float) else value
+        else:
+            if not (isinstance(current, tuple) and parts[2] in ("0", "1") and len(current) == 2):
+                raise ValueError(f"curriculum parameter {name!r}: {parts[1]} is not a (min, max) range")
+            new = list(current)
+            new[int(parts[2])] = value
+            new = tuple(new)
+        try:
+            scene_p = dataclasses.replace(p, **{parts[1]: new})
+        except ValueError as e:
+            raise ValueError(f"{name}: {value:g} is not allowed ({e})") from None
+        return self.replace(scene_params=scene_p)
+
+    def param(self, name: str) -> float:
+        """The current value of a curriculum parameter (see `with_param`)."""
+        if name in TOP_LEVEL_PARAMS:
+            return float(getattr(self, name))
+        parts = name.split(".")
+        v = getattr(self.scene_params, parts[1])
+        return float(v[int(parts[2])] if len(parts) == 3 else v)
 
     # ------------------------------------------------------------------ builders
     @classmethod

@@ -163,6 +163,26 @@ class WBCEnv(gym.Env):
         if getattr(self, "_batch", None) is not None:
             self._batch.tolerance[self._row] = self.tolerance_m
 
+    def set_param(self, name: str, value: float) -> None:
+        """Set one numeric parameter a curriculum drives (`WBCEnvCfg.with_param`'s names; checked the same way):
+        `tolerance_m` acts from the next step on, `timeout_s` from the next step on (the time term and the step
+        limit), `prob_*` and `scene.<field>` at the next reset (the next layout, goal and spawn)."""
+        cfg = self.cfg.with_param(name, value)
+        self.cfg = cfg
+        if name == "tolerance_m":
+            self.set_tolerance(cfg.tolerance_m)
+        elif name == "timeout_s":
+            self.timeout_s = cfg.timeout_s
+            self.max_steps = int(round(self.timeout_s / self.dt))
+        elif name in ("prob_new_layout", "prob_proceed"):
+            setattr(self, name, getattr(cfg, name))
+        else:
+            self.scene_p = cfg.scene_params
+
+    def param(self, name: str) -> float:
+        """The current value of a curriculum parameter."""
+        return self.tolerance_m if name == "tolerance_m" else self.cfg.param(name)
+
     def _norm_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Box bounds the policy normalises with (SPEC §2): o_n = (o - (high + low) / 2) / (high - low)."""
         rp, n = self.robot_p, self.lidar_p.n_beams

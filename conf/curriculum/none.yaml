@@ -1,0 +1,2 @@
+# No curriculum besides the `adr` group's tolerance ADR (the paper's setting).
+terms: {}
