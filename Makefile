@@ -39,9 +39,11 @@ train: $(STAMP)  ## the laptop-budget run: `make train reward=baseline env=corri
 	$(PY) -m wbc.run reward=$(or $(reward),clamp) env=$(or $(env),gap) budget=laptop
 
 scripted: $(STAMP)  ## scripted controller, 100 episodes per env (the issue's solvability figures)
-	$(PY) -m wbc.controllers.scripted --env wbc/Gap-v0 --episodes 100 --tolerance 0.05 --seed 0
-	$(PY) -m wbc.controllers.scripted --env wbc/GapTest-v0 --episodes 100 --tolerance 0.05 --seed 0
-	$(PY) -m wbc.controllers.scripted --env wbc/Corridor-v0 --episodes 100 --tolerance 0.1 --seed 0
+	$(PY) -m wbc.evaluate policy=scripted eval_env=gap tolerances=[0.05] episodes=100 out=outputs/scripted/eval-gap.json
+	$(PY) -m wbc.evaluate policy=scripted eval_env=gap_test tolerances=[0.05] episodes=100 \
+		out=outputs/scripted/eval-gap_test.json
+	$(PY) -m wbc.evaluate policy=scripted eval_env=corridor tolerances=[0.1] episodes=100 \
+		out=outputs/scripted/eval-corridor.json
 
 bench: $(STAMP)  ## env and training throughput benchmarks (print tables, write experiments/bench/*.json)
 	$(PY) experiments/bench/env_step.py

@@ -6,6 +6,7 @@ defaults:
   - adr: tolerance        # tolerance (the SPEC §6 curriculum) | fixed (a constant tolerance)
   - start: none           # none (the env's spawn, the paper) | reverse (start-state curriculum from scripted episodes)
   - curriculum: none      # none | spawn_distance (Kindle's spawn-distance ADR before the tolerance ADR); any env parameter
+  - pretrain: none        # none | scripted (imitate the scripted controller before PPO; beyond the paper)
   - agent: ppo            # PPO with the reference scan-block network
   - budget: laptop        # smoke (< 2 min) | laptop (~1 h on 2 cores) | paper (60M / 30M frames)
   - logger: wandb         # wandb (offline) | csv; metrics.csv is always written

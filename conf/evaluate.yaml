@@ -1,7 +1,11 @@
 # Evaluate a training run at fixed goal tolerances (ADR off, fresh episodes, fixed seeds):
 #   python -m wbc.evaluate run=<run_dir> [tolerances=[0.5,0.2,0.1,0.07]] [episodes=100] [eval_env=gap_test]
 #   python -m wbc.evaluate -m run=<run_dir> tolerance_m=0.5,0.2,0.1,0.07        # one job per tolerance
-#   python -m wbc.evaluate policy=scripted eval_env=gap tolerances=[0.05]              # the scripted controller
+#   python -m wbc.evaluate policy=scripted eval_env=gap tolerances=[0.05] [reward=baseline]   # the scripted controller
+defaults:
+  - reward: null          # scripted / random: reward=clamp | baseline (clamp if not given); learned: the run's
+  - _self_
+
 run: null                 # training run directory (checkpoints/ and .hydra/config.yaml); not needed for scripted
 checkpoint: latest        # latest | a file in <run>/checkpoints | a path to a .pt file
 policy: learned           # learned (sampled = primary, greedy = also reported) | scripted

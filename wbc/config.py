@@ -119,6 +119,19 @@ class StartCfg:
 
 
 @dataclass
+class PretrainCfg:
+    """Imitation of the scripted controller before PPO (wbc.demos; beyond the paper)."""
+
+    enabled: bool = False
+    episodes: int = 192  # scripted episodes recorded once per run (run_dir/demos.npz)
+    seed: int = 600000  # their reset seeds (away from the evaluation's 100000+ and the start library's 500000+)
+    tolerance_m: Optional[float] = None  # the tolerance they are recorded at; null: adr.tolerance_start_m
+    epochs: int = 20
+    minibatch: int = 1024
+    lr: float = 1.0e-3
+
+
+@dataclass
 class AgentCfg:
     name: str = "ppo"
     lr: float = 2.5e-4
@@ -185,6 +198,7 @@ class Config:
     adr: AdrCfg = MISSING
     start: StartCfg = field(default_factory=StartCfg)
     curriculum: CurriculumCfg = field(default_factory=CurriculumCfg)
+    pretrain: PretrainCfg = field(default_factory=PretrainCfg)
     agent: AgentCfg = MISSING
     budget: BudgetCfg = MISSING
     logger: LoggerCfg = MISSING
@@ -219,13 +233,6 @@ def _get(cfg, key: str):
     return node
 
 
-def reward_with_defaults(reward: dict) -> dict:
-    """A reward config with the schema's defaults for keys added after it was stored (old checkpoints)."""
-    from omegaconf import OmegaConf
-
-    return OmegaConf.to_container(OmegaConf.merge(OmegaConf.structured(RewardCfg), reward))
-
-
 def leaves(node, prefix: str = ""):
     """(dotted key, value) of every scalar in a plain nested dict / list."""
     if isinstance(node, dict):
@@ -258,6 +265,7 @@ def check(cfg) -> str | None:
                 "budget.frames", "budget.num_workers", "budget.sims_per_worker", "budget.steps_per_sim",
                 "budget.eval_episodes", "adr.tolerance_start_m", "adr.tolerance_end_m", "adr.steps", "adr.window",
                 "adr.update_every", "start.episodes", "start.tolerance_m", "start.step", "start.window",
+                "pretrain.episodes", "pretrain.epochs", "pretrain.minibatch", "pretrain.lr",
                 "checkpoint_every", "torch_threads", "evaluation.workers"):
         if (msg := _positive(cfg, key)) is not None:
             return msg
@@ -304,6 +312,8 @@ def check(cfg) -> str | None:
             return f"evaluation.envs: unknown env {name!r} (known: {', '.join(options('env'))})"
     if any(t <= 0 for t in cfg.evaluation.tolerances):
         return f"evaluation.tolerances={list(cfg.evaluation.tolerances)} must be positive"
+    if cfg.pretrain.tolerance_m is not None and not cfg.pretrain.tolerance_m > 0:
+        return f"pretrain.tolerance_m={cfg.pretrain.tolerance_m} must be > 0 or null"
     if (msg := _check_curricula(cfg)) is not None:
         return msg
     batch = cfg.budget.num_workers * cfg.budget.sims_per_worker * cfg.budget.steps_per_sim

@@ -26,6 +26,8 @@ def main(cfg: DictConfig) -> dict:
     tolerances = [cfg.tolerance_m] if cfg.tolerance_m is not None else list(cfg.tolerances)
     if not tolerances or any(not (isinstance(t, (int, float)) and t > 0) for t in tolerances):
         _fail(f"tolerances={tolerances} must be positive numbers")
+    if len({float(t) for t in tolerances}) != len(tolerances):
+        _fail(f"tolerances={tolerances}: a tolerance appears twice (its episodes would be counted twice)")
     if cfg.episodes < 1 or cfg.workers < 1:
         _fail(f"episodes={cfg.episodes} and workers={cfg.workers} must be >= 1")
     if cfg.seed < 0:
@@ -56,6 +58,8 @@ def main(cfg: DictConfig) -> dict:
             state = load_checkpoint(ck, expect=expect)
         except CheckpointError as e:
             _fail(str(e))
+        if cfg.get("reward") is not None:
+            _fail(f"reward={cfg.reward.name}: a learned policy is evaluated under its run's reward")
         meta = checkpoint_meta(state, run, ck)
         checkpoint = str(ck)
         reward_cfg = state["config"]["reward"]
@@ -64,7 +68,8 @@ def main(cfg: DictConfig) -> dict:
         if cfg.eval_env is None:
             _fail(f"eval_env=<corridor|gap|gap_test> is required for policy={cfg.policy}")
         env_cfg = eval_env_cfg
-        reward_cfg = load_option("reward", "clamp")
+        reward = cfg.get("reward")
+        reward_cfg = OmegaConf.to_container(reward) if reward is not None else load_option("reward", "clamp")
         run = None
     from wbc.evaluation import eval_env_cfg, write_eval
 

@@ -39,6 +39,8 @@ class EpisodeResult:
     ret: float
     scene: Any = None  # with `record_states`: the episode's layout (wbc.sim.scenes.Scene)
     states: np.ndarray | None = None  # with `record_states`: robot (x, y, yaw, q1, q4) at reset and after each step
+    # with `record_transitions`: (observations [T, 412], actions [T, 5], rewards [T]) of every step
+    transitions: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 @dataclass
@@ -56,6 +58,7 @@ class EvalJob:
     video_dir: str | None = None
     video_episodes: int = 0
     record_states: bool = False
+    record_transitions: bool = False
 
 
 def _load_policy(checkpoint: str, sim):
@@ -112,7 +115,7 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
         if ctrls is not None:
             ctrls[i].reset()
         active[i] = {"seed": seed, "ret": 0.0, "steps": 0, "states": [_robot_state(envs[i])] if job.record_states
-                     else None}
+                     else None, "steps_seen": ([], [], []) if job.record_transitions else None}
 
     for i in range(n_par):
         if queue:
@@ -134,6 +137,7 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
         step_actions = np.tile(still, (n_par, 1))
         for i in idx:
             step_actions[i] = envs[i]._checked_action(actions[i])  # before the int64 row would cast a float
+        obs_before = obs.copy() if job.record_transitions else None
         all_obs, rewards, terminated, truncated, infos = batch.step(step_actions, check=False)
         for i in idx:
             obs[i] = all_obs[i]
@@ -142,6 +146,9 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
             info = {"termination": TERMINATIONS[code - 1] if code else "", "is_success": bool(infos["success"][i]),
                     "goal_dist_m": float(infos["goal_dist_m"][i])}
             a = active[i]
+            if a["steps_seen"] is not None:  # the observation the action was chosen on, the action, its reward
+                for seen, v in zip(a["steps_seen"], (obs_before[i], step_actions[i].copy(), r)):
+                    seen.append(v)
             a["ret"] += r
             a["steps"] += 1
             if a["states"] is not None:
@@ -152,7 +159,9 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
                 results.append(EpisodeResult(a["seed"], info["termination"], bool(info["is_success"]),
                                              float(info["goal_dist_m"]), a["steps"], float(a["ret"]),
                                              envs[i].scene if job.record_states else None,
-                                             np.array(a["states"]) if job.record_states else None))
+                                             np.array(a["states"]) if job.record_states else None,
+                                             tuple(np.array(v) for v in a["steps_seen"]) if a["steps_seen"]
+                                             is not None else None))
                 if render and i == 0 and videos_done < job.video_episodes:
                     videos_done += 1
                 active[i] = None
@@ -191,14 +200,16 @@ def summarise(results: list[EpisodeResult], dt_s: float) -> dict[str, Any]:
 def _jobs(env_id: str, env_cfg: WBCEnvCfg | dict, tolerance_m: float, seeds: list[int], policy: str,
           checkpoint: str | None,
           workers: int, video_dir: str | None = None, video_episodes: int = 0,
-          record_states: bool = False) -> list[EvalJob]:
+          record_states: bool = False, record_transitions: bool = False) -> list[EvalJob]:
     shares = [seeds[w::workers] for w in range(workers) if seeds[w::workers]]
     return [EvalJob(env_id, env_cfg, float(tolerance_m), share, policy, checkpoint, torch_seed=seeds[0] + 7919 * w,
                     video_dir=video_dir if w == 0 else None, video_episodes=video_episodes if w == 0 else 0,
-                    record_states=record_states) for w, share in enumerate(shares)]
+                    record_states=record_states, record_transitions=record_transitions)
+            for w, share in enumerate(shares)]
 
 
 def _run(jobs: list[EvalJob], workers: int) -> list[list[EpisodeResult]]:
+    workers = min(workers, len(jobs))  # no process without a job (workers=64 for 2 episodes starts 2)
     if workers > 1:
         with mp.get_context("spawn").Pool(workers) as pool:
             return pool.map(run_job, jobs)
@@ -206,9 +217,11 @@ def _run(jobs: list[EvalJob], workers: int) -> list[list[EpisodeResult]]:
 
 
 def rollouts(env_id: str, env_cfg: WBCEnvCfg | dict, tolerance_m: float, seeds: list[int], policy: str,
-             checkpoint: str | None, workers: int, record_states: bool = False) -> list[EpisodeResult]:
+             checkpoint: str | None, workers: int, record_states: bool = False,
+             record_transitions: bool = False) -> list[EpisodeResult]:
     """Episodes at these reset seeds, split over `workers` processes, in seed order."""
-    jobs = _jobs(env_id, env_cfg, tolerance_m, seeds, policy, checkpoint, workers, record_states=record_states)
+    jobs = _jobs(env_id, env_cfg, tolerance_m, seeds, policy, checkpoint, workers, record_states=record_states,
+                 record_transitions=record_transitions)
     return sorted((r for out in _run(jobs, workers) for r in out), key=lambda r: r.seed)
 
 
@@ -218,6 +231,9 @@ def evaluate(env_id: str, env_cfg: WBCEnvCfg | dict, tolerances: list[float], ep
              video_episodes: int = 0) -> dict:
     """{policy: {tolerance: summary}} over `episodes` fresh episodes per tolerance (seeds seed .. seed+episodes-1);
     every (policy, tolerance) share goes to one pool of `workers` processes."""
+    if len(set(map(float, tolerances))) != len(tolerances):
+        raise ValueError(f"tolerances={list(tolerances)}: a tolerance appears twice (its episodes would be counted "
+                         f"twice)")
     seeds = list(range(seed, seed + episodes))
     jobs, keys = [], []
     for policy in policies:

@@ -19,12 +19,17 @@ os.environ.setdefault("WANDB_MODE", "offline")  # before anything can import wan
 
 import hydra  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
+from hydra.types import RunMode  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from wbc import config as schema  # noqa: E402
 
 schema.register()
 
+
+# exit status of a run stopped by SIGTERM / SIGINT after checkpointing its last whole iteration (EX_TEMPFAIL: try
+# again; a SLURM script can requeue on it); 2: bad input; 1: a failure
+EXIT_INTERRUPTED = 75
 
 # keys a resuming call may change; everything else comes from the stored config
 RESUME_OVERRIDABLE = ("budget.frames", "progress", "checkpoint_every", "checkpoint_keep", "torch_threads",
@@ -36,13 +41,41 @@ def _overridden(key: str) -> bool:
     return any(o.split("=", 1)[0].lstrip("+~") == key for o in HydraConfig.get().overrides.task)
 
 
+class JobConfigError(ValueError):
+    """A bad value in one job of a multirun: the job fails, the sweep runs its other jobs and then reports it."""
+
+
+# the failed jobs of a multirun whose jobs run in this process (Hydra's basic launcher), reported after the sweep
+FAILED_JOBS: list[str] = []
+
+
 def _fail(msg: str) -> None:
+    """One line naming the bad value, exit 2; in a multirun job, the job fails and the sweep goes on: with the basic
+    launcher the sweep reports every failed job at its end (exit 2), with the others Hydra marks the job failed."""
     print(f"error: {msg}", file=sys.stderr)
+    if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
+        overrides = " ".join(HydraConfig.get().overrides.task)
+        line = f"job #{HydraConfig.get().job.num} ({overrides}): {msg}"
+        if "BasicLauncher" in str(HydraConfig.get().launcher.get("_target_", "")):
+            FAILED_JOBS.append(line)
+            raise _JobFailed(line)
+        raise JobConfigError(line)
     sys.exit(2)
+
+
+class _JobFailed(Exception):
+    """Unwinds a failed in-process multirun job back to `main` (which returns; the sweep continues)."""
 
 
 @hydra.main(version_base="1.3", config_path="pkg://wbc.conf", config_name="config")
 def main(cfg: DictConfig) -> dict | None:
+    try:
+        return _main(cfg)
+    except _JobFailed:
+        return None
+
+
+def _main(cfg: DictConfig) -> dict | None:
     resume = cfg.get("resume")
     if resume == "auto":
         # continue this run directory if it holds a checkpoint (a requeued or re-launched sweep job), else start
@@ -121,7 +154,8 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
     # joblib's loky start method breaks TorchRL workers (STACK_NOTES); spawn is what TorchRL uses anyway
     mp.set_start_method("spawn", force=True)
 
-    from wbc.runlog import CheckpointError
+    from wbc.runlog import CheckpointError, RunDirLocked
+    from wbc.train import Interrupted
 
     try:
         sims = env_cfg(plain)  # the sims' typed config, checked before anything starts
@@ -135,8 +169,11 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
             _fail(f"curriculum.terms.{name}: {e}")
     try:
         result = train(plain, run_dir)
-    except CheckpointError as e:  # unusable checkpoint on resume, or a save that failed (full disk)
+    except (CheckpointError, RunDirLocked) as e:  # unusable checkpoint, a failed save (full disk), a locked dir
         _fail(str(e))
+    except Interrupted as e:  # SIGTERM / SIGINT: the last whole iteration is checkpointed
+        print(f"interrupted ({e}); continue with: python -m wbc.run resume={run_dir}", file=sys.stderr)
+        sys.exit(EXIT_INTERRUPTED)
     evals = sorted(p.name for p in run_dir.glob("eval-*.json"))
     print(f"\nrun written to {run_dir}/: config .hydra/config.yaml, metrics.csv, episodes.csv, train.log, "
           f"checkpoints/latest.pt, plots/{', ' + ', '.join(evals) if evals else ''}\n"
@@ -174,3 +211,8 @@ if __name__ == "__main__":
     if (problem := check_output_dirs(sys.argv[1:])) is not None:
         _fail(problem)
     main()
+    if FAILED_JOBS:
+        print(f"multirun: {len(FAILED_JOBS)} job(s) failed, the others ran:", file=sys.stderr)
+        for line in FAILED_JOBS:
+            print(f"  {line}", file=sys.stderr)
+        sys.exit(2)

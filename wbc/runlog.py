@@ -97,11 +97,11 @@ def load_checkpoint(path: Path, expect: Mapping[str, Any] | None = None) -> dict
 
 def identity(cfg: Mapping[str, Any]) -> dict[str, Any]:
     """What must agree between a checkpoint and the run that loads it: env, reward and network."""
-    from wbc.config import reward_with_defaults
+    from wbc.envs.config import RewardCfg
 
     agent = cfg.get("agent", {})
     return {"env.id": cfg["env"]["id"], "env.scene": dict(cfg["env"].get("scene", {})),
-            "reward": reward_with_defaults(cfg["reward"]), "agent.net": agent.get("net", "paper"),
+            "reward": RewardCfg.with_defaults(cfg["reward"]), "agent.net": agent.get("net", "paper"),
             "agent.obs_norm": agent.get("obs_norm", "box"), "agent.mlp_hidden": list(agent.get("mlp_hidden", [64, 64]))}
 
 
@@ -173,16 +173,37 @@ def machine_record() -> dict[str, Any]:
 
 class MetricsCSV:
     """A CSV written row by row. The header is fixed by the first row; resuming keeps the rows whose `key` column is
-    at most the checkpoint's value (later rows belong to work the checkpoint does not hold) and appends after them."""
+    at most the checkpoint's value (later rows belong to work the checkpoint does not hold) and appends after them.
+
+    At a resume the file is checked: rows with too few or too many cells or a key that is not a number (a row torn
+    by a kill, a second header) are dropped, and a file that is missing although the run has done work is started
+    anew; either way `notes` says what happened (the trainer prints it)."""
 
     def __init__(self, path: Path, resume_iteration: int | None = None, key: str = "iteration") -> None:
         self.path = path
         self.fields: list[str] | None = None
+        self.notes: list[str] = []
+        if resume_iteration is not None and not path.exists() and resume_iteration > 0:
+            self.notes.append(f"{path.name} is missing: its rows up to {key} {resume_iteration} are lost; the "
+                              f"resumed rows start a new file")
         if resume_iteration is not None and path.exists():
             with open(path, newline="") as f:
                 reader = csv.DictReader(f)
                 self.fields = list(reader.fieldnames or [])
-                rows = [r for r in reader if int(float(r[key])) <= resume_iteration]
+                rows, torn = [], 0
+                for r in reader:
+                    try:
+                        whole = None not in r and None not in r.values()
+                        k = int(float(r[key])) if whole else None
+                    except (TypeError, ValueError):
+                        k = None
+                    if k is None:
+                        torn += 1
+                    elif k <= resume_iteration:
+                        rows.append(r)
+            if torn:
+                self.notes.append(f"{path.name}: dropped {torn} torn or foreign row(s) (wrong number of cells or a "
+                                  f"{key} that is not a number)")
             tmp = path.with_name(path.name + ".tmp")
             with open(tmp, "w", newline="") as f:
                 w = csv.DictWriter(f, fieldnames=self.fields)
@@ -270,3 +291,54 @@ class WandbRun:
 
     def finish(self) -> None:
         self.run.finish()
+
+
+class RunDirLocked(RuntimeError):
+    """Another live process holds the run directory's lock."""
+
+
+class RunLock:
+    """An exclusive lock on a run directory (`<run_dir>/.lock`, `fcntl.flock`) for as long as a training writes it.
+
+    A second process on the same directory is refused with one line naming the holder's pid, host and start time
+    (read from the lock file). The kernel drops the lock when its holder exits, however it exits, so a lock file
+    left by a killed run is stale by construction: the next run takes it over (and says so). flock works across
+    processes of one host and on most cluster file systems (NFSv4, Lustre and GPFS with their lock support)."""
+
+    def __init__(self, run_dir: Path) -> None:
+        self.path = Path(run_dir) / ".lock"
+        self._fd: int | None = None
+        self.stale: str | None = None  # the previous holder's record when a dead run's lock file was taken over
+
+    def __enter__(self) -> "RunLock":
+        import fcntl
+        import socket
+        from datetime import datetime, timezone
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(fd, 4096, 0).decode(errors="replace").strip() or "an unknown process"
+            os.close(fd)
+            raise RunDirLocked(f"{self.path.parent} is in use by {holder} (its .lock is held); wait for it to "
+                               f"finish or stop it") from None
+        previous = os.pread(fd, 4096, 0).decode(errors="replace").strip()
+        self.stale = previous or None
+        record = (f"pid {os.getpid()} on host {socket.gethostname()} since "
+                  f"{datetime.now(timezone.utc).isoformat(timespec='seconds')}")
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, record.encode(), 0)
+        os.fsync(fd)
+        self._fd = fd
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import fcntl
+
+        if self._fd is not None:
+            os.ftruncate(self._fd, 0)  # an empty lock file: nobody holds it
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None

@@ -14,7 +14,9 @@ import csv
 import logging
 import math
 import shutil
+import signal
 import sys
+import threading
 import time
 from datetime import datetime, timezone
 from functools import partial
@@ -31,12 +33,13 @@ from wbc.agent.models import actor_critic_for
 from wbc.agent.ppo import learning_rate, make_loss, make_optimizer, pick_precision
 from wbc.agent.reward_scaling import RewardScaler
 from wbc.curriculum.adr import ToleranceADR, build_curricula
-from wbc.curriculum.starts import StartCurriculum, record_library
-from wbc.envs.batched import make_batched_env
+from wbc.curriculum.starts import StartCurriculum
+from wbc.demos import record_library
+from wbc.envs.batched import make_batched_env, make_worker_env
 from wbc.envs.config import WBCEnvCfg
 from wbc.envs.wbc_env import TERMINATIONS
-from wbc.runlog import (CHECKPOINT_VERSION, CheckpointError, ForeignCheckpointError, MetricsCSV, WandbRun,
-                        atomic_torch_save, load_checkpoint, machine_record, newest_valid_checkpoint,
+from wbc.runlog import (CHECKPOINT_VERSION, CheckpointError, ForeignCheckpointError, MetricsCSV, RunLock,
+                        WandbRun, atomic_torch_save, load_checkpoint, machine_record, newest_valid_checkpoint,
                         prune_checkpoints)
 
 log = logging.getLogger("wbc.train")
@@ -63,7 +66,8 @@ def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed
                sim_cfg: WBCEnvCfg | None = None):
     """The collector over the budget's workers; `sim_cfg`: the sims' config if already built (else from `cfg`)."""
     b = cfg["budget"]
-    make = partial(make_batched_env, cfg["env"]["id"], b["sims_per_worker"], sim_cfg or env_cfg(cfg))
+    factory = make_batched_env if b["num_workers"] == 1 else make_worker_env
+    make = partial(factory, cfg["env"]["id"], b["sims_per_worker"], sim_cfg or env_cfg(cfg))
     # device="cpu": the policy, the sims and the batches all live there (a CUDA learner copies its weights into the
     # CPU policy); told so, TorchRL skips a device cast of the step's tensordict (+3-5 % collector frames/s, paired)
     common = dict(frames_per_batch=frames_per_batch, total_frames=total_frames, split_trajs=False,
@@ -149,28 +153,103 @@ def _episode_metrics(batch: TensorDict, term_names: list[str]) -> tuple[dict, li
     return out, list(zip(sims, success.tolist()))
 
 
+class Interrupted(Exception):
+    """Training stopped by SIGTERM or SIGINT after the last whole iteration was checkpointed (wbc.run exits with
+    EXIT_INTERRUPTED; `resume=` continues it)."""
+
+    def __init__(self, signame: str, iteration: int, frames: int) -> None:
+        super().__init__(f"{signame}: stopped after iteration {iteration} ({frames} frames), checkpoint written")
+        self.signame, self.iteration, self.frames = signame, iteration, frames
+
+
+class _StopSignals:
+    """SIGTERM / SIGINT while training: the first one lets the current iteration finish and checkpoint, then stops;
+    a second one abandons the iteration at once (the previous iteration's checkpoint stays the latest)."""
+
+    SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+    def __init__(self) -> None:
+        self.received: str | None = None
+        self._old: dict = {}
+
+    def _handle(self, signum, frame) -> None:
+        name = signal.Signals(signum).name
+        if self.received is not None:
+            raise KeyboardInterrupt(f"second {name}: iteration abandoned")
+        self.received = name
+        print(f"\n{name} received: finishing this iteration and its checkpoint (again to abandon it)",
+              file=sys.stderr)
+
+    def install(self) -> None:
+        if threading.current_thread() is threading.main_thread():
+            for s in self.SIGNALS:
+                old = signal.signal(s, self._handle)
+                self._old.setdefault(s, old)
+
+    def __enter__(self) -> "_StopSignals":
+        self.install()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, old in self._old.items():
+            signal.signal(s, old)
+
+
+class _QuietFileHandler(logging.FileHandler):
+    """train.log's handler: a write that fails (disk full, file removed, no permission) says so once on stderr and
+    turns the handler off, instead of one traceback per record and a changed exit code."""
+
+    def handleError(self, record) -> None:
+        if not getattr(self, "_failed", False):
+            self._failed = True
+            err = sys.exc_info()[1]
+            print(f"warning: cannot write {self.baseFilename} ({err}); train.log stops here, training goes on",
+                  file=sys.stderr)
+        with contextlib.suppress(Exception):
+            self.close()
+        self.setLevel(logging.CRITICAL + 1)
+
+
+def _log_handler(run_dir: Path) -> logging.Handler | None:
+    try:
+        handler = _QuietFileHandler(run_dir / "train.log")
+    except OSError as e:
+        print(f"warning: cannot open {run_dir / 'train.log'} ({e.strerror or e}); training without it",
+              file=sys.stderr)
+        return None
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+    return handler
+
+
 def train(cfg: dict, run_dir: Path) -> dict:
-    """Run (or resume) one training run; returns the last iteration's metrics."""
+    """Run (or resume) one training run; returns the last iteration's metrics. The run directory is locked for the
+    whole run (a second process on it raises RunDirLocked); SIGTERM / SIGINT raise Interrupted after a checkpoint."""
     run_dir = Path(run_dir)
     (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
-    handler = logging.FileHandler(run_dir / "train.log")
-    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
-    logging.getLogger("wbc").addHandler(handler)
-    logging.getLogger("wbc").setLevel(logging.INFO)
-    bar = cfg.get("progress", True)
-    if bar:
-        iter_log.addHandler(handler)
-    iter_log.propagate = not bar
-    try:
-        return _train(cfg, run_dir)
-    finally:
-        logging.getLogger("wbc").removeHandler(handler)
-        iter_log.removeHandler(handler)
-        iter_log.propagate = True
-        handler.close()
+    with RunLock(run_dir) as lock:
+        handler = _log_handler(run_dir)
+        wbc_log = logging.getLogger("wbc")
+        wbc_log.setLevel(logging.INFO)
+        bar = cfg.get("progress", True)
+        if handler is not None:
+            wbc_log.addHandler(handler)
+            if bar:
+                iter_log.addHandler(handler)
+        iter_log.propagate = not bar
+        try:
+            if lock.stale:
+                log.warning("%s was left locked by a run that is gone (%s); taking it over", run_dir, lock.stale)
+            with _StopSignals() as stop:
+                return _train(cfg, run_dir, stop)
+        finally:
+            if handler is not None:
+                wbc_log.removeHandler(handler)
+                iter_log.removeHandler(handler)
+                handler.close()
+            iter_log.propagate = True
 
 
-def _train(cfg: dict, run_dir: Path) -> dict:
+def _train(cfg: dict, run_dir: Path, stop: _StopSignals) -> dict:
     # ---------------------------------------------------------------- derived sizes (one place)
     agent, budget = cfg["agent"], cfg["budget"]
     epochs = budget["epochs"] or agent["epochs"]
@@ -237,6 +316,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
         for name in ("metrics.csv", "episodes.csv", "segments.csv"):
             if (source.parent.parent / name).is_file():
                 shutil.copyfile(source.parent.parent / name, run_dir / name)
+    if state is None and cfg.get("pretrain", {}).get("enabled"):  # a fresh run: imitate the scripted controller
+        _pretrain(cfg, run_dir, ac, reward_scaler)
     if state is not None:  # the learner's state, from this run's checkpoint or the forked one
         actor_critic.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
@@ -250,6 +331,9 @@ def _train(cfg: dict, run_dir: Path) -> dict:
     metrics_csv = MetricsCSV(run_dir / "metrics.csv", resume_iteration=iteration if continuing else None)
     episodes_csv = MetricsCSV(run_dir / "episodes.csv", resume_iteration=frames if continuing else None,
                               key="frame")
+    for note in metrics_csv.notes + episodes_csv.notes:  # a torn row or a lost file, repaired: say so
+        log.warning("resume: %s", note)
+        print(f"warning: resume: {note}", file=sys.stderr)
     # one row per stretch of training (start, each resume or fork): a run continued over several sessions may
     # have run on different machines, at different speeds and learner precisions ("auto" is resolved per machine)
     segment = {"iteration": iteration, "frames": frames,
@@ -291,6 +375,7 @@ def _train(cfg: dict, run_dir: Path) -> dict:
         sim_cfg = sim_cfg.with_param(c.param, c.value)
     collector = _collector(cfg, policy, frames_per_batch, math.ceil(remaining / frames_per_batch) * frames_per_batch,
                            seed=cfg["seed"] + 1009 * iteration, sim_cfg=sim_cfg)
+    stop.install()  # again: building the workers' env in this process (TorchRL's specs) turned them off
     _push_curricula(collector, budget["num_workers"], adr, starts, curricula)
     buffer = ReplayBuffer(storage=LazyTensorStorage(frames_per_batch, device=device),
                           sampler=SamplerWithoutReplacement(), batch_size=minibatch_size)
@@ -391,6 +476,8 @@ def _train(cfg: dict, run_dir: Path) -> dict:
             ret = row.get("train/episode_return")
             iter_log.info("iter %d frames %d tol %.3f success %s return %s fps %.0f", iteration, frames, tol_used,
                           "-" if sr is None else f"{sr:.2f}", "-" if ret is None else f"{ret:.1f}", row["time/fps"])
+            if stop.received:
+                raise Interrupted(stop.received, iteration, frames)
             if frames >= total_frames:
                 break
             t_collect = time.perf_counter()
@@ -431,6 +518,32 @@ def _start_library(cfg: dict, run_dir: Path) -> Path:
         log.info("start library: %d solved scripted episodes of %d in %.0f s -> %s", len(lib.states),
                  st["episodes"], time.perf_counter() - t, path)
     return path
+
+
+def _pretrain(cfg: dict, run_dir: Path, ac, reward_scaler) -> None:
+    """pretrain=scripted: record the scripted demonstrations once (run_dir/demos.npz) and fit `ac` to them."""
+    import json
+
+    from wbc.evaluation import eval_env_cfg
+    from wbc.demos import Demos, pretrain, record_demos
+
+    p = cfg["pretrain"]
+    path = run_dir / "demos.npz"
+    tol = p["tolerance_m"] or cfg["adr"]["tolerance_start_m"]
+    if not path.is_file():
+        t = time.perf_counter()
+        demos = record_demos(cfg["env"]["id"], eval_env_cfg(cfg["env"], cfg["reward"]), p["episodes"], p["seed"],
+                             tol, cfg["evaluation"]["workers"])
+        demos.save(path)
+        log.info("demonstrations: %d scripted episodes (%d solved), %d steps at %g m in %.0f s -> %s",
+                 demos.episodes, int(demos.success.sum()), len(demos.obs), tol, time.perf_counter() - t, path)
+    demos = Demos.load(path)
+    stats = pretrain(ac, demos, gamma=cfg["agent"]["gamma"], reward_scaler=reward_scaler, epochs=p["epochs"],
+                     minibatch=p["minibatch"], lr=p["lr"], seed=cfg["seed"])
+    (run_dir / "pretrain.json").write_text(json.dumps({"tolerance_m": tol, **stats}, indent=1))
+    log.info("pretrained on %d steps of %d episodes in %.0f s: nll %.3f -> %.3f, accuracy %.3f", stats["steps"],
+             stats["episodes"], stats["seconds"], stats["first"]["nll"], stats["last"]["nll"],
+             stats["last"]["accuracy"])
 
 
 def fork_checkpoint(fork: str) -> Path:

@@ -1,25 +1,23 @@
 import json
+import subprocess
+import sys
 
-import pytest
-
-from wbc.controllers import scripted
+from wbc.evaluation import evaluate
 
 
 def test_gap_controller_solves_gap_env_at_5cm():
-    result = scripted.run_episodes("wbc/Gap-v0", episodes=3, tolerance_m=0.05, seed=0)
+    result = evaluate("wbc/Gap-v0", {"prob_proceed": 0.0}, [0.05], 3, 0, ["scripted"], None, workers=1)
+    result = result["scripted"]["0.05"]
     assert result["episodes"] == 3
     assert result["terminations"]["success"] >= 2
     assert sum(result["terminations"].values()) == 3
 
 
-def test_cli_prints_json_last(capsys):
-    assert scripted.main(["--env", "wbc/Gap-v0", "--episodes", "1", "--tolerance", "0.05", "--seed", "1"]) == 0
-    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert out["episodes"] == 1 and 0.0 <= out["success_rate"] <= 1.0
-
-
-def test_cli_rejects_bad_tolerance(capsys):
-    with pytest.raises(SystemExit) as e:
-        scripted.main(["--tolerance", "-1"])
-    assert e.value.code == 2
-    assert "--tolerance" in capsys.readouterr().err
+def test_scripted_evaluation_command_writes_json(tmp_path):
+    out = tmp_path / "s.json"
+    p = subprocess.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap", "tolerances=[0.05]",
+                        "episodes=1", "workers=1", "reward=baseline", f"out={out}"], capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    payload = json.loads(out.read_text())
+    assert payload["results"]["scripted"]["0.05"]["episodes"] == 1

@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
-from wbc.curriculum.starts import StartCurriculum, StartLibrary, record_library
+from wbc.curriculum.starts import StartCurriculum
+from wbc.demos import record_library
+from wbc.envs.start_library import StartLibrary
 
 
 def test_rule_advances_retreats_and_finishes():

@@ -11,53 +11,10 @@ ADR acts only after the start curriculum is done. Evaluation never uses it.
 
 from __future__ import annotations
 
-import pickle
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Iterable
 
-import numpy as np
-
 from wbc.curriculum.adr import SuccessBuffers
-
-
-@dataclass
-class StartLibrary:
-    scenes: list  # wbc.sim.scenes.Scene per episode
-    states: list[np.ndarray]  # [T_i + 1, 5] per episode
-
-    def save(self, path: Path) -> None:
-        tmp = Path(path).with_name(Path(path).name + ".tmp")
-        with open(tmp, "wb") as f:
-            pickle.dump({"scenes": self.scenes, "states": self.states}, f)
-        tmp.replace(path)
-
-    @classmethod
-    def load(cls, path: Path) -> "StartLibrary":
-        with open(path, "rb") as f:  # written by this package (record_library), never a downloaded file
-            data = pickle.load(f)
-        return cls(data["scenes"], data["states"])
-
-    def sample(self, rng: np.random.Generator, fraction: float) -> tuple[object, np.ndarray]:
-        """(scene, robot state) of a start in the last `fraction` of a random episode."""
-        k = int(rng.integers(len(self.states)))
-        states = self.states[k]
-        last = len(states) - 1
-        back = int(np.floor(rng.uniform(0.0, min(1.0, fraction)) * last + 0.5))
-        return self.scenes[k], states[last - back]
-
-
-def record_library(env_id: str, env_kwargs: dict, episodes: int, seed: int, tolerance_m: float,
-                   workers: int) -> StartLibrary:
-    """Roll out the scripted controller (through wbc.evaluation) and keep the solved episodes."""
-    from wbc.evaluation import rollouts
-
-    results = rollouts(env_id, env_kwargs, tolerance_m, list(range(seed, seed + episodes)), "scripted", None,
-                       workers, record_states=True)
-    solved = [r for r in results if r.success]
-    if not solved:
-        raise RuntimeError(f"start curriculum: the scripted controller solved none of {episodes} episodes of {env_id}")
-    return StartLibrary([r.scene for r in solved], [r.states for r in solved])
+from wbc.envs.start_library import StartLibrary  # noqa: F401  (the library the sims start from)
 
 
 class StartCurriculum(SuccessBuffers):

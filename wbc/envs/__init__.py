@@ -1,4 +1,5 @@
-from wbc.envs.registration import ENV_IDS, register_all
+from wbc.envs.config import ENV_IDS
+from wbc.envs.registration import register_all
 
 register_all()
 

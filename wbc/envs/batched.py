@@ -152,3 +152,15 @@ def make_batched_env(env_id: str, num_sims: int, env_kwargs: WBCEnvCfg | Mapping
     """Top-level factory (picklable for TorchRL's spawned workers). `env_kwargs`: a `WBCEnvCfg` for every sim, or
     keywords on top of the id's defaults (`wbc.envs.config.as_env_cfg`)."""
     return BatchedWBCEnv(env_id, num_sims, env_kwargs, seed)
+
+
+def make_worker_env(env_id: str, num_sims: int, env_kwargs: WBCEnvCfg | Mapping[str, Any] | None = None,
+                    seed: int | None = None) -> BatchedWBCEnv:
+    """`make_batched_env` for a collector's worker process, which ignores SIGINT and SIGTERM: a Ctrl-C or a cluster's
+    SIGTERM reaches the whole process group, and the trainer stops its workers itself after a checkpoint. (TorchRL
+    may also call the factory once in the trainer's process for the specs; the trainer re-installs its handlers.)"""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    return BatchedWBCEnv(env_id, num_sims, env_kwargs, seed)

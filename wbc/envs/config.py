@@ -34,6 +34,13 @@ SCENES = ("corridor", "gap", "gap_test")
 HOLD_SHAPES = ("linear", "quadratic")
 ROBOT_FROM_REWARD = ("joint_limit_mode", "clamp_mode", "clamp_eps_rad")  # the reward variant sets these
 RENDER_MODES = (None, "rgb_array")
+# the gymnasium ids and their defaults (Corridor-env runs the continuous mode, SPEC §5.1); registered by
+# wbc.envs.registration. Bump an id's version on any change to the MDP (observation, action, reward, dynamics).
+ENV_IDS = {
+    "wbc/Corridor-v0": {"scene": "corridor", "prob_proceed": 0.25},
+    "wbc/Gap-v0": {"scene": "gap"},
+    "wbc/GapTest-v0": {"scene": "gap_test"},
+}
 # numeric fields a curriculum may change between episodes (besides the scene generator's, `scene.<field>`)
 TOP_LEVEL_PARAMS = ("tolerance_m", "timeout_s", "prob_new_layout", "prob_proceed")
 
@@ -164,6 +171,16 @@ class RewardCfg:
         if unknown:
             raise ValueError(f"reward: unknown key(s) {unknown}")
         return cls(**dict(m))
+
+    @classmethod
+    def with_defaults(cls, m: Mapping[str, Any]) -> dict:
+        """A stored reward mapping completed with the defaults of keys added after it was stored (old checkpoints),
+        as plain values (what the Hydra node holds)."""
+        out = {}
+        for f in dataclasses.fields(cls):
+            default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+            out[f.name] = m[f.name] if f.name in m else default
+        return {**out, **{k: v for k, v in m.items() if k not in out}}
 
     @classmethod
     def preset(cls, name: str) -> RewardCfg:
@@ -401,8 +418,6 @@ def hydra_schema(cls, cls_name: str, **defaults: Any):
 def as_env_cfg(env_id: str, spec: WBCEnvCfg | Mapping[str, Any] | None = None) -> WBCEnvCfg:
     """The config of one sim of gymnasium id `env_id`: `spec` itself (its scene must be the id's), or the id's
     defaults with `spec`'s keywords on top (`WBCEnvCfg.from_kwargs`)."""
-    from wbc.envs.registration import ENV_IDS
-
     if env_id not in ENV_IDS:
         raise ValueError(f"env id: {env_id!r} not in {sorted(ENV_IDS)}")
     if isinstance(spec, WBCEnvCfg):

@@ -8,17 +8,12 @@ from functools import partial
 
 import gymnasium as gym
 
-ENV_IDS = {
-    "wbc/Corridor-v0": {"scene": "corridor", "prob_proceed": 0.25},
-    "wbc/Gap-v0": {"scene": "gap"},
-    "wbc/GapTest-v0": {"scene": "gap_test"},
-}
+from wbc.envs.config import ENV_IDS, as_env_cfg
 
 
 def make(env_id: str, cfg=None, **kwargs):
     """The entry point of every id: `WBCEnv(cfg)`, or `WBCEnv` of the id's defaults with the keywords on top."""
-    from wbc.envs.config import as_env_cfg
-    from wbc.envs.wbc_env import WBCEnv
+    from wbc.envs.wbc_env import WBCEnv  # pybullet: imported when an env is made, not when the ids register
 
     if cfg is not None and kwargs:
         raise ValueError(f"{env_id}: pass a cfg or keywords, not both (got cfg and {sorted(kwargs)})")

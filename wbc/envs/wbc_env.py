@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 from wbc.envs.config import WBCEnvCfg
+from wbc.envs.start_library import StartLibrary
 from wbc.envs.sims import TERMINATIONS, SimBatch
 from wbc.planning.hpf import HPFPlanner, Path
 from wbc.rewards.reward_fn import RewardFn
@@ -243,8 +244,6 @@ class WBCEnv(gym.Env):
 
     def _start_from_library(self, rng: np.random.Generator) -> None:
         if self._starts is None:
-            from wbc.curriculum.starts import StartLibrary
-
             self._starts = StartLibrary.load(self.start_library_path)
         scene, state = self._starts.sample(rng, self.start_fraction)
         self._set_scene(scene)

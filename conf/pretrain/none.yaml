@@ -1,0 +1,2 @@
+# PPO from a randomly initialised network (the paper).
+enabled: false
