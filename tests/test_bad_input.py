@@ -54,6 +54,14 @@ BAD = [  # (override, text the one-line error must contain)
     ("evaluation.tolerances=[-0.1]", "evaluation.tolerances"),
     ("checkpoint_keep=-1", "checkpoint_keep"),
     ("torch_threads=0", "torch_threads"),
+    ("curriculum=spawn_distance", "GapParams has no field 'spawn_range_x_m'"),  # a corridor curriculum on Gap-env
+    ("+curriculum.terms.t={param:timeout_s,kind:cosine,start:1,end:2}", "curriculum.terms.t.kind='cosine'"),
+    ("+curriculum.terms.t={param:timeout_s,start:1}", "curriculum.terms.t: Missing mandatory value: end"),
+    ("+curriculum.terms.t={param:timeout_s,start:1,end:0}", "curriculum.terms.t: timeout_s: 0.0 must be > 0"),
+    ("+curriculum.terms.t={param:scene.nope,start:1,end:2}", "no field 'nope'"),
+    ("+curriculum.terms.t={param:timeout_s,start:1,end:2,after:t}", "curriculum.terms.t.after='t'"),
+    ("adr.after=nothing", "adr.after='nothing'"),
+    ("pretrain.episodes=0", "pretrain.episodes=0"),
 ]
 
 

@@ -137,8 +137,8 @@ def pretrain(ac, demos: Demos, *, gamma: float, reward_scaler, epochs: int, mini
             with torch.no_grad():
                 hit = (logits.argmax(-1) == actions[idx]).all(-1).float()
                 sums["accuracy"] += float((hit * w).sum() / w.sum().clamp(min=1.0))
-            sums["nll"] += float(nll)
-            sums["value_mse"] += float(value_mse)
+            sums["nll"] += float(nll.detach())
+            sums["value_mse"] += float(value_mse.detach())
             batches += 1
         history.append({k: v / batches for k, v in sums.items()})
         log.info("pretrain epoch %d: nll %.3f, value mse %.4f, all-dims accuracy %.3f", epoch + 1,
