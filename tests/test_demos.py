@@ -8,7 +8,7 @@ from wbc.agent.models import actor_critic_for
 from wbc.agent.reward_scaling import RewardScaler
 from wbc.envs.config import WBCEnvCfg
 from wbc.evaluation import rollouts
-from wbc.demos import Demos, discounted_returns, pretrain, record_demos
+from wbc.demos import Demos, discounted_returns, fit_statistics, pretrain, record_demos
 
 AGENT = {"net": "mlp", "obs_norm": "running", "init": "orthogonal", "mlp_hidden": [64, 64]}
 
@@ -55,8 +55,31 @@ def test_pretrain_fits_the_solved_episodes_actions(tmp_path):
 
     before = nll()
     scaler = RewardScaler(0.99)
+    fit_statistics(ac, demos, scaler)
     stats = pretrain(ac, demos, gamma=0.99, reward_scaler=scaler, epochs=25, minibatch=256, lr=1e-3, seed=0)
     assert nll() < 0.6 * before and stats["last"]["nll"] < stats["first"]["nll"]
     # the observation statistics and the reward scaler start from the demonstrations
     assert float(ac.obs_norm.count) == pytest.approx(len(obs), abs=1e-3) and float(scaler.count) > len(obs) - 1
+    env.close()
+
+
+def test_dagger_labels_with_the_controller_and_with_expert_prob_1_is_the_controller(tmp_path):
+    import gymnasium as gym
+
+    from wbc.demos import record_dagger
+
+    env = gym.make("wbc/Gap-v0").unwrapped
+    torch.manual_seed(0)
+    ac = actor_critic_for(env, AGENT)
+    ck = tmp_path / "p.pt"
+    torch.save({"config": {"agent": AGENT}, "model": ac.module.state_dict()}, ck)
+    scripted = record_demos("wbc/Gap-v0", {"prob_proceed": 0.0}, 1, 21, 0.5, 1)
+    same = record_dagger("wbc/Gap-v0", {"prob_proceed": 0.0}, str(ck), 1, 21, 0.5, 1, expert_prob=1.0)
+    assert np.array_equal(same.actions, scripted.actions) and np.allclose(same.rewards, scripted.rewards)
+    assert same.imitate.all()  # every labelled step is imitated, solved or not
+    learner = record_dagger("wbc/Gap-v0", {"prob_proceed": 0.0}, str(ck), 1, 21, 0.5, 1, expert_prob=0.0)
+    # the near-uniform policy drives elsewhere, so its states and hence the labels differ from the controller's run
+    assert len(learner.obs) != len(scripted.obs) or not np.array_equal(learner.obs, scripted.obs)
+    both = scripted + learner
+    assert both.episodes == 2 and both.episode[-1] == 1 and len(both.imitate) == len(both.obs)
     env.close()

@@ -129,6 +129,9 @@ class PretrainCfg:
     epochs: int = 20
     minibatch: int = 1024
     lr: float = 1.0e-3
+    dagger_rounds: int = 0  # DAgger rounds after the demonstrations: the policy drives, the controller labels
+    dagger_episodes: int = 64  # episodes per round
+    dagger_expert_prob: float = 0.0  # probability that the controller's action is executed instead
 
 
 @dataclass
@@ -312,6 +315,11 @@ def check(cfg) -> str | None:
             return f"evaluation.envs: unknown env {name!r} (known: {', '.join(options('env'))})"
     if any(t <= 0 for t in cfg.evaluation.tolerances):
         return f"evaluation.tolerances={list(cfg.evaluation.tolerances)} must be positive"
+    if not 0.0 <= cfg.pretrain.dagger_expert_prob <= 1.0:
+        return f"pretrain.dagger_expert_prob={cfg.pretrain.dagger_expert_prob} must be in [0, 1]"
+    if cfg.pretrain.dagger_rounds < 0 or cfg.pretrain.dagger_episodes < 1:
+        return (f"pretrain: dagger_rounds={cfg.pretrain.dagger_rounds} must be >= 0 and dagger_episodes="
+                f"{cfg.pretrain.dagger_episodes} >= 1")
     if cfg.pretrain.tolerance_m is not None and not cfg.pretrain.tolerance_m > 0:
         return f"pretrain.tolerance_m={cfg.pretrain.tolerance_m} must be > 0 or null"
     if (msg := _check_curricula(cfg)) is not None:

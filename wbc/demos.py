@@ -47,6 +47,17 @@ class Demos:
     rewards: np.ndarray  # [N] float64
     episode: np.ndarray  # [N] int64: index of the step's episode (steps of one episode are contiguous, in order)
     success: np.ndarray  # [E] bool per episode
+    imitate: np.ndarray | None = None  # [N] bool: the actor fits this step's action (default: solved episodes')
+
+    def __post_init__(self) -> None:
+        if self.imitate is None:
+            self.imitate = self.success[self.episode]
+
+    def __add__(self, other: "Demos") -> "Demos":
+        return Demos(np.concatenate([self.obs, other.obs]), np.concatenate([self.actions, other.actions]),
+                     np.concatenate([self.rewards, other.rewards]),
+                     np.concatenate([self.episode, other.episode + self.episodes]),
+                     np.concatenate([self.success, other.success]), np.concatenate([self.imitate, other.imitate]))
 
     @property
     def episodes(self) -> int:
@@ -55,13 +66,14 @@ class Demos:
     def save(self, path: Path) -> None:
         tmp = Path(path).with_name(Path(path).name + ".tmp.npz")
         np.savez_compressed(tmp, obs=self.obs, actions=self.actions, rewards=self.rewards, episode=self.episode,
-                            success=self.success)
+                            success=self.success, imitate=self.imitate)
         tmp.replace(path)
 
     @classmethod
     def load(cls, path: Path) -> "Demos":
         with np.load(path) as d:
-            return cls(d["obs"], d["actions"], d["rewards"], d["episode"], d["success"])
+            return cls(d["obs"], d["actions"], d["rewards"], d["episode"], d["success"],
+                       d["imitate"] if "imitate" in d else None)
 
 
 def record_library(env_id: str, env_kwargs: dict, episodes: int, seed: int, tolerance_m: float,
@@ -75,16 +87,32 @@ def record_library(env_id: str, env_kwargs: dict, episodes: int, seed: int, tole
     return StartLibrary([r.scene for r in solved], [r.states for r in solved])
 
 
-def record_demos(env_id: str, env_cfg, episodes: int, seed: int, tolerance_m: float, workers: int) -> Demos:
-    """The scripted controller's episodes at reset seeds seed .. seed + episodes - 1 (all of them, in seed order)."""
-    results = rollouts(env_id, env_cfg, tolerance_m, list(range(seed, seed + episodes)), "scripted", None, workers,
-                       record_transitions=True)
+def _demos(results) -> Demos:
     obs, acts, rews = (np.concatenate([r.transitions[k] for r in results]) for k in range(3))
     episode = np.concatenate([np.full(len(r.transitions[2]), i, dtype=np.int64) for i, r in enumerate(results)])
     success = np.array([r.success for r in results], dtype=bool)
-    if not success.any():
-        raise RuntimeError(f"pretrain: the scripted controller solved none of {episodes} episodes of {env_id}")
     return Demos(obs.astype(np.float32), acts.astype(np.int64), rews.astype(np.float64), episode, success)
+
+
+def record_demos(env_id: str, env_cfg, episodes: int, seed: int, tolerance_m: float, workers: int) -> Demos:
+    """The scripted controller's episodes at reset seeds seed .. seed + episodes - 1 (all of them, in seed order)."""
+    demos = _demos(rollouts(env_id, env_cfg, tolerance_m, list(range(seed, seed + episodes)), "scripted", None,
+                            workers, record_transitions=True))
+    if not demos.success.any():
+        raise RuntimeError(f"pretrain: the scripted controller solved none of {episodes} episodes of {env_id}")
+    return demos
+
+
+def record_dagger(env_id: str, env_cfg, checkpoint: str, episodes: int, seed: int, tolerance_m: float,
+                  workers: int, expert_prob: float) -> Demos:
+    """DAgger (Ross et al. 2011): episodes driven by the checkpoint's sampled policy (the controller's action instead
+    with probability `expert_prob`), every step labelled with the scripted controller's action in that state. The
+    controller is a servo towards the waypoints it planned at reset, so it labels the states the learner drifts to
+    with the correction back; the actor fits every labelled step, solved episode or not."""
+    demos = _demos(rollouts(env_id, env_cfg, tolerance_m, list(range(seed, seed + episodes)), "dagger", checkpoint,
+                            workers, record_transitions=True, expert_prob=expert_prob))
+    demos.imitate = np.ones(len(demos.obs), dtype=bool)
+    return demos
 
 
 def discounted_returns(rewards: np.ndarray, episode: np.ndarray, gamma: float) -> np.ndarray:
@@ -99,20 +127,29 @@ def discounted_returns(rewards: np.ndarray, episode: np.ndarray, gamma: float) -
     return out
 
 
+def fit_statistics(ac, demos: Demos, reward_scaler) -> None:
+    """The running observation statistics and the reward scaler's, as if PPO had collected these steps (call once
+    per new set of steps)."""
+    ac.obs_norm.update(torch.from_numpy(demos.obs))
+    if reward_scaler is not None:
+        ends = np.r_[demos.episode[1:] != demos.episode[:-1], True]
+        reward_scaler(torch.from_numpy(demos.rewards).view(1, -1, 1), torch.from_numpy(ends).view(1, -1, 1))
+
+
 def pretrain(ac, demos: Demos, *, gamma: float, reward_scaler, epochs: int, minibatch: int, lr: float,
              seed: int) -> dict:
-    """Fit `ac` (wbc.agent.models.ActorCritic) to the demonstrations in place; returns the fit's statistics."""
+    """Fit `ac` (wbc.agent.models.ActorCritic) to the demonstrations in place (its statistics as they stand:
+    `fit_statistics`); returns the fit's statistics."""
     t0 = time.perf_counter()
     gen = torch.Generator().manual_seed(seed)
     obs = torch.from_numpy(demos.obs)
-    ac.obs_norm.update(obs)
-    rewards = torch.from_numpy(demos.rewards).view(1, -1, 1)
-    ends = np.r_[demos.episode[1:] != demos.episode[:-1], True]
-    if reward_scaler is not None:  # the scaler's statistics as if PPO had collected these steps
-        rewards = reward_scaler(rewards, torch.from_numpy(ends).view(1, -1, 1))
+    rewards = torch.from_numpy(demos.rewards)
+    if reward_scaler is not None:  # what the learner will see: rewards over the return's running std, clipped
+        rewards = (rewards / torch.sqrt(reward_scaler.var + reward_scaler.eps)).clamp(-reward_scaler.clip,
+                                                                                    reward_scaler.clip)
     returns = torch.from_numpy(discounted_returns(rewards.view(-1).double().numpy(), demos.episode, gamma)).float()
     actions = torch.from_numpy(demos.actions)
-    solved = torch.from_numpy(demos.success[demos.episode])
+    solved = torch.from_numpy(demos.imitate)
     params = list(ac.module.parameters())
     opt = torch.optim.Adam(params, lr=lr, eps=1e-5)
     n = len(obs)

@@ -51,7 +51,8 @@ class EvalJob:
     env_cfg: WBCEnvCfg | dict  # a config, or keywords on top of the id's defaults (wbc.envs.config.as_env_cfg)
     tolerance_m: float
     seeds: list[int]
-    policy: str  # sampled | greedy | scripted | random
+    policy: str  # sampled | greedy | scripted | random | dagger (the checkpoint's sampled policy acts, the scripted
+    # controller labels: recorded transitions carry its action; with probability `expert_prob` it also acts)
     checkpoint: str | None = None
     parallel_envs: int = 8
     torch_seed: int = 0
@@ -59,6 +60,7 @@ class EvalJob:
     video_episodes: int = 0
     record_states: bool = False
     record_transitions: bool = False
+    expert_prob: float = 0.0
 
 
 def _load_policy(checkpoint: str, sim):
@@ -95,11 +97,11 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
     action_rng = np.random.default_rng(job.torch_seed)
     if job.policy == "random":
         pass
-    elif job.policy == "scripted":
+    if job.policy in ("scripted", "dagger"):
         from wbc.controllers.scripted import make_controller
 
         ctrls = [make_controller(e) for e in envs]
-    else:
+    if job.policy not in ("random", "scripted"):
         logits_fn = _load_policy(job.checkpoint, envs[0]).logits
     queue = list(job.seeds)
     active: list[dict | None] = [None] * n_par
@@ -122,9 +124,10 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
             start(i)
     while any(a is not None for a in active):
         idx = [i for i, a in enumerate(active) if a is not None]
+        labels = None
         if job.policy == "random":
             actions = {i: action_rng.integers(0, envs[i].action_space.nvec) for i in idx}
-        elif ctrls is not None:
+        elif job.policy == "scripted":
             actions = {i: ctrls[i].act(obs[i]) for i in idx}
         else:
             with torch.no_grad():
@@ -134,6 +137,11 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
                 else:
                     acts = torch.distributions.Categorical(logits=logits).sample()
             actions = dict(zip(idx, acts.numpy()))
+            if job.policy == "dagger":  # the controller's action in the state the learner drove to
+                labels = {i: ctrls[i].act(obs[i]) for i in idx}
+                for i in idx:
+                    if action_rng.uniform() < job.expert_prob:
+                        actions[i] = labels[i]
         step_actions = np.tile(still, (n_par, 1))
         for i in idx:
             step_actions[i] = envs[i]._checked_action(actions[i])  # before the int64 row would cast a float
@@ -147,7 +155,8 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
                     "goal_dist_m": float(infos["goal_dist_m"][i])}
             a = active[i]
             if a["steps_seen"] is not None:  # the observation the action was chosen on, the action, its reward
-                for seen, v in zip(a["steps_seen"], (obs_before[i], step_actions[i].copy(), r)):
+                act = step_actions[i].copy() if labels is None else np.asarray(labels[i], dtype=np.int64)
+                for seen, v in zip(a["steps_seen"], (obs_before[i], act, r)):
                     seen.append(v)
             a["ret"] += r
             a["steps"] += 1
@@ -200,11 +209,12 @@ def summarise(results: list[EpisodeResult], dt_s: float) -> dict[str, Any]:
 def _jobs(env_id: str, env_cfg: WBCEnvCfg | dict, tolerance_m: float, seeds: list[int], policy: str,
           checkpoint: str | None,
           workers: int, video_dir: str | None = None, video_episodes: int = 0,
-          record_states: bool = False, record_transitions: bool = False) -> list[EvalJob]:
+          record_states: bool = False, record_transitions: bool = False,
+          expert_prob: float = 0.0) -> list[EvalJob]:
     shares = [seeds[w::workers] for w in range(workers) if seeds[w::workers]]
     return [EvalJob(env_id, env_cfg, float(tolerance_m), share, policy, checkpoint, torch_seed=seeds[0] + 7919 * w,
                     video_dir=video_dir if w == 0 else None, video_episodes=video_episodes if w == 0 else 0,
-                    record_states=record_states, record_transitions=record_transitions)
+                    record_states=record_states, record_transitions=record_transitions, expert_prob=expert_prob)
             for w, share in enumerate(shares)]
 
 
@@ -218,10 +228,10 @@ def _run(jobs: list[EvalJob], workers: int) -> list[list[EpisodeResult]]:
 
 def rollouts(env_id: str, env_cfg: WBCEnvCfg | dict, tolerance_m: float, seeds: list[int], policy: str,
              checkpoint: str | None, workers: int, record_states: bool = False,
-             record_transitions: bool = False) -> list[EpisodeResult]:
+             record_transitions: bool = False, expert_prob: float = 0.0) -> list[EpisodeResult]:
     """Episodes at these reset seeds, split over `workers` processes, in seed order."""
     jobs = _jobs(env_id, env_cfg, tolerance_m, seeds, policy, checkpoint, workers, record_states=record_states,
-                 record_transitions=record_transitions)
+                 record_transitions=record_transitions, expert_prob=expert_prob)
     return sorted((r for out in _run(jobs, workers) for r in out), key=lambda r: r.seed)
 
 

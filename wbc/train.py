@@ -525,25 +525,40 @@ def _pretrain(cfg: dict, run_dir: Path, ac, reward_scaler) -> None:
     import json
 
     from wbc.evaluation import eval_env_cfg
-    from wbc.demos import Demos, pretrain, record_demos
+    from wbc.demos import Demos, fit_statistics, pretrain, record_dagger, record_demos
 
     p = cfg["pretrain"]
-    path = run_dir / "demos.npz"
     tol = p["tolerance_m"] or cfg["adr"]["tolerance_start_m"]
-    if not path.is_file():
-        t = time.perf_counter()
-        demos = record_demos(cfg["env"]["id"], eval_env_cfg(cfg["env"], cfg["reward"]), p["episodes"], p["seed"],
-                             tol, cfg["evaluation"]["workers"])
-        demos.save(path)
-        log.info("demonstrations: %d scripted episodes (%d solved), %d steps at %g m in %.0f s -> %s",
-                 demos.episodes, int(demos.success.sum()), len(demos.obs), tol, time.perf_counter() - t, path)
-    demos = Demos.load(path)
-    stats = pretrain(ac, demos, gamma=cfg["agent"]["gamma"], reward_scaler=reward_scaler, epochs=p["epochs"],
-                     minibatch=p["minibatch"], lr=p["lr"], seed=cfg["seed"])
-    (run_dir / "pretrain.json").write_text(json.dumps({"tolerance_m": tol, **stats}, indent=1))
-    log.info("pretrained on %d steps of %d episodes in %.0f s: nll %.3f -> %.3f, accuracy %.3f", stats["steps"],
-             stats["episodes"], stats["seconds"], stats["first"]["nll"], stats["last"]["nll"],
-             stats["last"]["accuracy"])
+    sims, workers = eval_env_cfg(cfg["env"], cfg["reward"]), cfg["evaluation"]["workers"]
+    fit = partial(pretrain, gamma=cfg["agent"]["gamma"], reward_scaler=reward_scaler, epochs=p["epochs"],
+                  minibatch=p["minibatch"], lr=p["lr"], seed=cfg["seed"])
+    rounds = []
+    demos = None
+    for r in range(p["dagger_rounds"] + 1):  # round 0: the controller's own episodes; then DAgger's
+        path = run_dir / ("demos.npz" if r == 0 else f"dagger_{r}.npz")
+        if not path.is_file():  # recorded once per run; a restarted pretraining reads them back
+            t = time.perf_counter()
+            if r == 0:
+                new = record_demos(cfg["env"]["id"], sims, p["episodes"], p["seed"], tol, workers)
+            else:
+                policy = run_dir / "checkpoints" / "pretrain.pt"
+                torch.save({"config": cfg, "model": ac.module.state_dict()}, policy)
+                new = record_dagger(cfg["env"]["id"], sims, str(policy), p["dagger_episodes"],
+                                    p["seed"] + 10_000 * r, tol, workers, p["dagger_expert_prob"])
+            new.save(path)
+            log.info("pretrain round %d: %d episodes (%d solved), %d steps at %g m in %.0f s -> %s", r,
+                     new.episodes, int(new.success.sum()), len(new.obs), tol, time.perf_counter() - t, path)
+        new = Demos.load(path)
+        fit_statistics(ac, new, reward_scaler)
+        demos = new if demos is None else demos + new
+        stats = fit(ac, demos)
+        # the round's own episodes (from round 1 on, driven by the policy of the round before) and the fit
+        rounds.append({"round": r, "round_episodes": new.episodes, "round_solved": int(new.success.sum()),
+                       "round_steps": len(new.obs), **stats})
+        log.info("pretrain round %d: fitted %d steps of %d episodes in %.0f s: nll %.3f -> %.3f, accuracy %.3f", r,
+                 stats["steps"], stats["episodes"], stats["seconds"], stats["first"]["nll"], stats["last"]["nll"],
+                 stats["last"]["accuracy"])
+    (run_dir / "pretrain.json").write_text(json.dumps({"tolerance_m": tol, "rounds": rounds}, indent=1))
 
 
 def fork_checkpoint(fork: str) -> Path:

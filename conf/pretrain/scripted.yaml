@@ -7,3 +7,6 @@ tolerance_m: null         # the tolerance of the recorded episodes; null: the AD
 epochs: 20                # passes over the demonstrations
 minibatch: 1024
 lr: 1.0e-3
+dagger_rounds: 0          # DAgger rounds: the pretrained policy drives, the controller labels every step
+dagger_episodes: 64       # episodes per round (reset seeds seed + 10000 * round ..)
+dagger_expert_prob: 0.0   # probability that the controller's action is executed instead of the policy's
