@@ -75,6 +75,51 @@ def _load_policy(checkpoint: str, sim):
     return ac
 
 
+class _Actor:
+    """The job's policy over the batch: actions for the sims with an episode (and, for dagger, the controller's
+    labels); scripted controllers are reset with their sim's episode."""
+
+    def __init__(self, job: EvalJob, envs: list) -> None:
+        import torch
+
+        self.job, self.envs, self.torch = job, envs, torch
+        self.rng = np.random.default_rng(job.torch_seed)
+        self.ctrls, self.logits_fn = None, None
+        if job.policy in ("scripted", "dagger"):
+            from wbc.controllers.scripted import make_controller
+
+            self.ctrls = [make_controller(e) for e in envs]
+        if job.policy not in ("random", "scripted"):
+            self.logits_fn = _load_policy(job.checkpoint, envs[0]).logits
+
+    def reset(self, i: int) -> None:
+        if self.ctrls is not None:
+            self.ctrls[i].reset()
+
+    def __call__(self, obs: np.ndarray, idx: list[int]) -> tuple[dict, dict | None]:
+        job, torch = self.job, self.torch
+        if job.policy == "random":
+            return {i: self.rng.integers(0, self.envs[i].action_space.nvec) for i in idx}, None
+        if job.policy == "scripted":
+            return {i: self.ctrls[i].act(obs[i]) for i in idx}, None
+        with torch.no_grad():
+            logits = self.logits_fn(torch.from_numpy(obs[idx]))
+            acts = logits.argmax(-1) if job.policy == "greedy" else torch.distributions.Categorical(
+                logits=logits).sample()
+        actions = dict(zip(idx, acts.numpy()))
+        if job.policy != "dagger":
+            return actions, None
+        labels = {i: self.ctrls[i].act(obs[i]) for i in idx}  # the controller's action where the learner drove
+        for i in idx:
+            if self.rng.uniform() < job.expert_prob:
+                actions[i] = labels[i]
+        return actions, labels
+
+    def close(self) -> None:
+        for c in self.ctrls or []:
+            c.close()
+
+
 def run_job(job: EvalJob) -> list[EpisodeResult]:
     """Evaluate `job.seeds` episodes; several envs step together as one `SimBatch` (sims without an episode left
     step in place, their outputs unused: each sim's trajectory depends only on its own actions and generator), one
@@ -93,16 +138,7 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
             for i in range(n_par)]
     batch = SimBatch(envs)
     still = np.full(5, (envs[0].robot_p.n_bins - 1) // 2, dtype=np.int64)  # zero acceleration
-    ctrls, logits_fn = None, None
-    action_rng = np.random.default_rng(job.torch_seed)
-    if job.policy == "random":
-        pass
-    if job.policy in ("scripted", "dagger"):
-        from wbc.controllers.scripted import make_controller
-
-        ctrls = [make_controller(e) for e in envs]
-    if job.policy not in ("random", "scripted"):
-        logits_fn = _load_policy(job.checkpoint, envs[0]).logits
+    actor = _Actor(job, envs)
     queue = list(job.seeds)
     active: list[dict | None] = [None] * n_par
     obs = np.zeros((n_par,) + envs[0].observation_space.shape, dtype=np.float32)
@@ -112,10 +148,8 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
 
     def start(i: int) -> None:
         seed = queue.pop(0)
-        o, _ = envs[i].reset(seed=seed)
-        obs[i] = o
-        if ctrls is not None:
-            ctrls[i].reset()
+        obs[i], _ = envs[i].reset(seed=seed)
+        actor.reset(i)
         active[i] = {"seed": seed, "ret": 0.0, "steps": 0, "states": [_robot_state(envs[i])] if job.record_states
                      else None, "steps_seen": ([], [], []) if job.record_transitions else None}
 
@@ -124,24 +158,7 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
             start(i)
     while any(a is not None for a in active):
         idx = [i for i, a in enumerate(active) if a is not None]
-        labels = None
-        if job.policy == "random":
-            actions = {i: action_rng.integers(0, envs[i].action_space.nvec) for i in idx}
-        elif job.policy == "scripted":
-            actions = {i: ctrls[i].act(obs[i]) for i in idx}
-        else:
-            with torch.no_grad():
-                logits = logits_fn(torch.from_numpy(obs[idx]))
-                if job.policy == "greedy":
-                    acts = logits.argmax(-1)
-                else:
-                    acts = torch.distributions.Categorical(logits=logits).sample()
-            actions = dict(zip(idx, acts.numpy()))
-            if job.policy == "dagger":  # the controller's action in the state the learner drove to
-                labels = {i: ctrls[i].act(obs[i]) for i in idx}
-                for i in idx:
-                    if action_rng.uniform() < job.expert_prob:
-                        actions[i] = labels[i]
+        actions, labels = actor(obs, idx)
         step_actions = np.tile(still, (n_par, 1))
         for i in idx:
             step_actions[i] = envs[i]._checked_action(actions[i])  # before the int64 row would cast a float
@@ -149,11 +166,7 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
         all_obs, rewards, terminated, truncated, infos = batch.step(step_actions, check=False)
         for i in idx:
             obs[i] = all_obs[i]
-            r, te, tr = float(rewards[i]), bool(terminated[i]), bool(truncated[i])
-            code = int(infos["termination"][i])
-            info = {"termination": TERMINATIONS[code - 1] if code else "", "is_success": bool(infos["success"][i]),
-                    "goal_dist_m": float(infos["goal_dist_m"][i])}
-            a = active[i]
+            r, a = float(rewards[i]), active[i]
             if a["steps_seen"] is not None:  # the observation the action was chosen on, the action, its reward
                 act = step_actions[i].copy() if labels is None else np.asarray(labels[i], dtype=np.int64)
                 for seen, v in zip(a["steps_seen"], (obs_before[i], act, r)):
@@ -164,13 +177,8 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
                 a["states"].append(_robot_state(envs[i]))
             if render and i == 0 and videos_done < job.video_episodes and a["steps"] % 4 == 1:
                 frames.append(envs[0].render())
-            if te or tr:
-                results.append(EpisodeResult(a["seed"], info["termination"], bool(info["is_success"]),
-                                             float(info["goal_dist_m"]), a["steps"], float(a["ret"]),
-                                             envs[i].scene if job.record_states else None,
-                                             np.array(a["states"]) if job.record_states else None,
-                                             tuple(np.array(v) for v in a["steps_seen"]) if a["steps_seen"]
-                                             is not None else None))
+            if terminated[i] or truncated[i]:
+                results.append(_result(a, infos, i, envs[i] if job.record_states else None))
                 if render and i == 0 and videos_done < job.video_episodes:
                     videos_done += 1
                 active[i] = None
@@ -184,10 +192,18 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
         imageio.mimsave(path, frames, duration=0.16, loop=0)
     for e in envs:
         e.close()
-    if ctrls is not None:
-        for c in ctrls:
-            c.close()
+    actor.close()
     return results
+
+
+def _result(a: dict, infos: dict, i: int, env=None) -> EpisodeResult:
+    """The finished episode of sim i (`env` given: with its layout and states)."""
+    code = int(infos["termination"][i])
+    return EpisodeResult(a["seed"], TERMINATIONS[code - 1] if code else "", bool(infos["success"][i]),
+                         float(infos["goal_dist_m"][i]), a["steps"], float(a["ret"]),
+                         env.scene if env is not None else None,
+                         np.array(a["states"]) if a["states"] is not None else None,
+                         tuple(np.array(v) for v in a["steps_seen"]) if a["steps_seen"] is not None else None)
 
 
 def _robot_state(env) -> np.ndarray:

@@ -342,3 +342,70 @@ class RunLock:
             fcntl.flock(self._fd, fcntl.LOCK_UN)
             os.close(self._fd)
             self._fd = None
+
+
+def last_segment(path: Path, before: int) -> dict | None:
+    """The stretch a resumed run continues: the last row of segments.csv that started before iteration `before`
+    (the rows the resume keeps; a stretch that did no iteration is not one), or None."""
+    if not path.is_file():
+        return None
+    with open(path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if int(r["iteration"]) < before]
+    return rows[-1] if rows else None
+
+
+class RunLog:
+    """What a training writes into its run directory besides Hydra's files: metrics.csv (one row per iteration),
+    episodes.csv (one row per finished episode), segments.csv (one row per stretch of training: start, resume,
+    fork, with the machine), wandb's offline run and the checkpoints (latest.pt every iteration, iter_*.pt every
+    `checkpoint_every`, pruned to `checkpoint_keep`)."""
+
+    def __init__(self, cfg: Mapping[str, Any], run_dir: Path, iteration: int, frames: int, continuing: bool,
+                 segment: Mapping[str, Any], wandb_id: str | None, log, warn) -> None:
+        self.cfg, self.run_dir = cfg, Path(run_dir)
+        self.metrics = MetricsCSV(self.run_dir / "metrics.csv", resume_iteration=iteration if continuing else None)
+        self.episodes = MetricsCSV(self.run_dir / "episodes.csv", resume_iteration=frames if continuing else None,
+                                   key="frame")
+        for note in self.metrics.notes + self.episodes.notes:  # a torn row or a lost file, repaired: say so
+            warn(f"resume: {note}")
+        previous = last_segment(self.run_dir / "segments.csv", before=iteration) if continuing else None
+        # rows of earlier stretches that did no iteration (a resume that failed at once) are dropped with the rest
+        MetricsCSV(self.run_dir / "segments.csv", resume_iteration=iteration - 1 if continuing else None).write(
+            segment)
+        if previous and previous.get("precision") and previous["precision"] != segment["precision"]:
+            warn(f"the learner's precision changes from {previous['precision']} (on {previous.get('cpu') or '?'}) "
+                 f"to {segment['precision']} (on {segment['cpu']}) at iteration {iteration}: agent.precision="
+                 f"{cfg['agent']['precision']} resolves per machine; set it explicitly to keep one", echo=False)
+        log.info("segment from iteration %d on %s (%d cores, %s), torch %s, code %s, learner %s", iteration,
+                 segment["cpu"], segment["cores"], segment["isa"], segment["torch"], segment["code"],
+                 segment["precision"])
+        lg = cfg["logger"]
+        self.wandb = None
+        if lg["wandb"]:
+            tags = [cfg["env"]["name"], cfg["reward"]["name"], f"seed{cfg['seed']}", cfg["budget"]["name"],
+                    *lg["tags"]]
+            self.wandb = WandbRun(self.run_dir, cfg["run_name"], cfg, lg["project"], lg["group"], tags,
+                                  run_id=wandb_id)
+
+    @property
+    def wandb_id(self) -> str | None:
+        return self.wandb.id if self.wandb is not None else None
+
+    def write(self, row: Mapping[str, Any], episodes: list[Mapping[str, Any]]) -> None:
+        for ep in episodes:
+            self.episodes.write(ep)
+        self.metrics.write(row)
+        if self.wandb is not None:
+            self.wandb.log(dict(row), step=row["iteration"])
+
+    def checkpoint(self, state: Mapping[str, Any]) -> None:
+        folder = self.run_dir / "checkpoints"
+        atomic_torch_save(dict(state), folder / "latest.pt")
+        if state["iteration"] % self.cfg["checkpoint_every"] == 0:
+            atomic_torch_save(dict(state), folder / f"iter_{state['iteration']:06d}.pt")
+            prune_checkpoints(folder, self.cfg.get("checkpoint_keep", 0))
+
+    def finish(self) -> None:
+        if self.wandb is not None:
+            self.wandb.finish()
+            self.wandb = None

@@ -9,8 +9,6 @@ plots/. It resumes from run_dir/checkpoints/latest.pt when `resume` is set.
 from __future__ import annotations
 
 import contextlib
-import copy
-import csv
 import logging
 import math
 import shutil
@@ -25,22 +23,17 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
 from torchrl.envs import EnvCreator
 from tqdm import tqdm
 
-from wbc.agent.models import actor_critic_for
-from wbc.agent.ppo import learning_rate, make_loss, make_optimizer, pick_precision
-from wbc.agent.reward_scaling import RewardScaler
-from wbc.curriculum.adr import ToleranceADR, build_curricula
-from wbc.curriculum.starts import StartCurriculum
+from wbc.agent.learner import PPOLearner, Sizes
+from wbc.curriculum.curricula import Curricula
 from wbc.demos import record_library
 from wbc.envs.batched import make_batched_env, make_worker_env
 from wbc.envs.config import WBCEnvCfg
 from wbc.envs.wbc_env import TERMINATIONS
-from wbc.runlog import (CHECKPOINT_VERSION, CheckpointError, ForeignCheckpointError, MetricsCSV, RunLock,
-                        WandbRun, atomic_torch_save, load_checkpoint, machine_record, newest_valid_checkpoint,
-                        prune_checkpoints)
+from wbc.runlog import (CHECKPOINT_VERSION, CheckpointError, ForeignCheckpointError, RunLock, RunLog,
+                        load_checkpoint, machine_record, newest_valid_checkpoint)
 
 log = logging.getLogger("wbc.train")
 # one line per PPO iteration: always in train.log; on the console only without the progress bar, which it would break
@@ -89,27 +82,6 @@ def _push(collector, num_workers: int, method: str, *args) -> None:
         getattr(collector.env, method)(*args)
     else:
         collector.map_fn(f"env.{method}", list_of_args=[args] * num_workers)
-
-
-def _push_curricula(collector, num_workers: int, adr, starts, curricula) -> None:
-    _push(collector, num_workers, "set_tolerance", adr.tolerance)
-    if starts.enabled:
-        _push(collector, num_workers, "set_start_fraction", starts.fraction)
-    for c in curricula:
-        _push(collector, num_workers, "set_param", c.param, c.value)
-
-
-def _update_curricula(adr, starts, curricula, outcomes, frames: int) -> None:
-    """One iteration's decision of every curriculum; a gated one (`after`) acts only once its gate is done. The
-    tolerance ADR acts once the start curriculum is done (and its own gate, `adr.after`)."""
-    done = {"start": starts.done, "tolerance": adr.done, **{c.name: c.done for c in curricula}}
-    for c in curricula:
-        if c.after is None or done[c.after]:
-            c.update(outcomes, frames)
-    if not starts.done:
-        starts.update(outcomes)
-    elif adr.after is None or done[adr.after]:
-        adr.update(outcomes)
 
 
 def _episode_rows(batch: TensorDict, frames_before: int) -> list[dict]:
@@ -250,63 +222,137 @@ def train(cfg: dict, run_dir: Path) -> dict:
 
 
 def _train(cfg: dict, run_dir: Path, stop: _StopSignals) -> dict:
-    # ---------------------------------------------------------------- derived sizes (one place)
-    agent, budget = cfg["agent"], cfg["budget"]
-    epochs = budget["epochs"] or agent["epochs"]
-    minibatches = budget["minibatches"] or agent["minibatches"]
-    num_sims = budget["num_workers"] * budget["sims_per_worker"]
-    frames_per_batch = num_sims * budget["steps_per_sim"]
-    total_frames = budget["frames"]
-    minibatch_size = frames_per_batch // minibatches
+    sizes = Sizes.of(cfg)
     device = pick_device(cfg["device"])
     collect_threads = cfg.get("torch_threads", 1)
-    learn_threads = budget.get("learner_threads") or collect_threads  # a synchronous update has the machine
+    learn_threads = cfg["budget"].get("learner_threads") or collect_threads  # a synchronous update has the machine
     torch.set_num_threads(collect_threads)
     torch.manual_seed(cfg["seed"])
-
-    # ---------------------------------------------------------------- model, loss, optimiser, curriculum
     sim_cfg = env_cfg(cfg)
     probe = make_batched_env(cfg["env"]["id"], 1, sim_cfg)
-    sim = probe.sims[0]
     term_names = list(probe.term_names)
-    ac = actor_critic_for(sim, agent)
+    learner = PPOLearner(cfg["agent"], probe.sims[0], sizes, device)
     probe.close()
-    actor_critic = ac.module.to(device)
-    loss_fn, gae = make_loss(ac, agent)
-    optimizer = make_optimizer(loss_fn.parameters(), agent)
-    reward_scaler = RewardScaler(agent["gamma"], agent["reward_clip"]) if agent["reward_norm"] == "running" else None
-    autocast_dtype = pick_precision(agent["precision"], device)
-    learner_precision = (partial(torch.autocast, device.type, dtype=autocast_dtype) if autocast_dtype is not None
-                         else contextlib.nullcontext)
-    a = cfg["adr"]
-    adr = ToleranceADR(a["tolerance_start_m"], a["tolerance_end_m"], a["steps"], a["shrink_at"], a["grow_at"],
-                       a["window"], num_sims=num_sims, enabled=a["enabled"], update_every=a["update_every"],
-                       after=a.get("after"))
-    curricula = build_curricula(cfg.get("curriculum", {}).get("terms", {}), num_sims)
-    st = cfg["start"]
-    starts = StartCurriculum(st["step"], st["advance_at"], st["retreat_at"], st["window"], num_sims,
-                             enabled=st["enabled"])
-    library = _start_library(cfg, run_dir) if st["enabled"] else None
+    curricula = Curricula(cfg, sizes.num_sims)
+    library = _start_library(cfg, run_dir) if curricula.starts.enabled else None
+    frames, iteration, state = _restore(cfg, run_dir, learner, curricula, sizes)
+    segment = {"iteration": iteration, "frames": frames,
+               "started_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+               "kind": "resume" if cfg.get("resume") else "fork" if cfg.get("fork") else "start",
+               **machine_record(), "device": str(device), "precision": learner.precision_name,
+               "collect_threads": collect_threads, "learner_threads": learn_threads}
+    runlog = RunLog(cfg, run_dir, iteration, frames, state is not None, segment,
+                    state.get("wandb_id") if state is not None and cfg.get("resume") else None, log, _warn)
+    if frames >= sizes.total_frames:
+        log.info("nothing left to train: %d of %d frames done", frames, sizes.total_frames)
+        runlog.finish()
+        _evaluate_after_training(cfg, run_dir, skip_existing=True)
+        return {}
+    # A resumed run draws fresh episodes: its sims are re-seeded from the iteration it resumes at. The sims' first
+    # reset happens inside the collector, so the curricula's values go in with their constructor.
+    if library:
+        sim_cfg = sim_cfg.replace(start_library=str(library), start_fraction=curricula.starts.fraction)
+    left = sizes.total_frames - frames
+    collector = _collector(cfg, learner.policy, sizes.frames_per_batch,
+                           math.ceil(left / sizes.frames_per_batch) * sizes.frames_per_batch,
+                           seed=cfg["seed"] + 1009 * iteration, sim_cfg=curricula.sim_cfg(sim_cfg))
+    stop.install()  # again: building the workers' env in this process (TorchRL's specs) turned them off
+    push = partial(_push, collector, cfg["budget"]["num_workers"])
+    curricula.push(push)
+    log.info("training %s: %d frames, %d sims, %d frames per batch, %d epochs x %d minibatches, device %s",
+             cfg["run_name"], sizes.total_frames, sizes.num_sims, sizes.frames_per_batch, sizes.epochs,
+             sizes.minibatches, device)
+    bar = tqdm(total=sizes.total_frames, initial=frames, unit="frame", disable=not cfg.get("progress", True),
+               dynamic_ncols=True)
+    row: dict = {}
+    t_collect = time.perf_counter()
+    other_s = 0.0  # the previous iteration's logging and checkpointing (measured after its row was written)
+    try:
+        for batch in collector:
+            # ---------------------------------------------------------- learn
+            collect_s = time.perf_counter() - t_collect
+            t_learn = time.perf_counter()
+            torch.set_num_threads(learn_threads)
+            iteration += 1
+            frames += batch.numel()
+            lr = learner.lr_at(frames - batch.numel())
+            batch = batch.to(device)
+            losses = learner.update(batch, lr)
+            collector.update_policy_weights_()
+            torch.set_num_threads(collect_threads)
+            t_learned = time.perf_counter()
+            learn_s = t_learned - t_learn
+            # ---------------------------------------------------------- curricula
+            episode_stats, outcomes = _episode_metrics(batch.cpu(), term_names)
+            used = curricula.row()
+            curricula.update(outcomes, frames)
+            curricula.push(push)
+            # ---------------------------------------------------------- log, checkpoint
+            row = {"iteration": iteration, "frames": frames, **used, **curricula.row_after(), "lr": lr,
+                   "time/fps": batch.numel() / (collect_s + learn_s + other_s),
+                   "time/collect_fps": batch.numel() / collect_s,
+                   "time/collect_s": collect_s, "time/learn_s": learn_s, "time/other_s": other_s, **losses,
+                   **_empty_episode_stats(term_names), **episode_stats}
+            runlog.write(row, _episode_rows(batch.cpu(), frames - batch.numel()))
+            runlog.checkpoint({"version": CHECKPOINT_VERSION, **learner.state_dict(), **curricula.state_dict(),
+                               "frames": frames, "iteration": iteration, "torch_rng": torch.get_rng_state(),
+                               "config": cfg, "wandb_id": runlog.wandb_id})
+            _report(bar, row, batch.numel())
+            if stop.received:
+                raise Interrupted(stop.received, iteration, frames)
+            if frames >= sizes.total_frames:
+                break
+            t_collect = time.perf_counter()
+            other_s = t_collect - t_learned
+    finally:
+        bar.close()
+        collector.shutdown()
+        runlog.finish()
+    from wbc.plots import training_curves
 
-    # ---------------------------------------------------------------- resume
-    frames, iteration, wandb_id = 0, 0, None
+    training_curves(run_dir / "metrics.csv", run_dir / "plots")
+    _evaluate_after_training(cfg, run_dir)
+    return row
+
+
+def _warn(msg: str, echo: bool = True) -> None:
+    log.warning(msg)
+    if echo:
+        print(f"warning: {msg}", file=sys.stderr)
+
+
+def _empty_episode_stats(term_names: list[str]) -> dict:
+    """The episode columns of an iteration in which no episode ended (so every row has every column)."""
+    return {"train/success_rate": None, "train/episode_return": None, "train/episode_length": None,
+            "train/episode_tolerance": None, "train/episodes": 0,
+            **{f"episode/termination/{r}": None for r in TERMINATIONS}, **{f"reward/{t}": None for t in term_names}}
+
+
+def _report(bar, row: dict, n: int) -> None:
+    """The progress bar and the iteration's log line."""
+    sr, ret = row.get("train/success_rate"), row.get("train/episode_return")
+    bar.set_postfix(fps=f"{row['time/fps']:.0f}", tol=f"{row['adr/tolerance']:.3f}",
+                    sr="-" if sr is None else f"{sr:.2f}")
+    bar.update(n)
+    iter_log.info("iter %d frames %d tol %.3f success %s return %s fps %.0f", row["iteration"], row["frames"],
+                  row["adr/tolerance"], "-" if sr is None else f"{sr:.2f}", "-" if ret is None else f"{ret:.1f}",
+                  row["time/fps"])
+
+
+def _restore(cfg: dict, run_dir: Path, learner: PPOLearner, curricula: Curricula,
+             sizes: Sizes) -> tuple[int, int, dict | None]:
+    """(frames, iteration, state): a resume continues this run's checkpoint (learner, curricula, RNG); a fork
+    starts from another run's learner with this run's curricula and copies its CSVs; a fresh run may pretrain."""
     latest = run_dir / "checkpoints" / "latest.pt"
     state = None
     if cfg.get("resume"):
         source, state = _resume_state(latest, cfg)
         # training stops at the first whole batch at or past budget.frames, so a finished run may hold up to one
         # batch more than the budget; only more than that means the budget was lowered
-        if int(state["frames"]) >= total_frames + frames_per_batch:
-            raise ValueError(f"resume: {latest} already has {state['frames']} frames > budget.frames={total_frames}")
-        adr.load_state_dict(state["adr"])
-        if starts.enabled:
-            starts.load_state_dict(state["start"])
-        for c in curricula:
-            if c.name in state.get("curricula", {}):
-                c.load_state_dict(state["curricula"][c.name])
-            else:
-                log.warning("resume: the checkpoint has no state of curriculum %s; it starts at %g", c.name, c.value)
-        wandb_id = state.get("wandb_id")
+        if int(state["frames"]) >= sizes.total_frames + sizes.frames_per_batch:
+            raise ValueError(f"resume: {latest} already has {state['frames']} frames > budget.frames="
+                             f"{sizes.total_frames}")
+        curricula.load_state_dict(state)
     elif cfg.get("fork"):
         # a new run that starts where another one stands (same env, reward and network), with this run's ADR,
         # budget and the rest of its config: e.g. switch the tolerance ADR on once a fixed-tolerance run has learned
@@ -316,192 +362,16 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals) -> dict:
         for name in ("metrics.csv", "episodes.csv", "segments.csv"):
             if (source.parent.parent / name).is_file():
                 shutil.copyfile(source.parent.parent / name, run_dir / name)
-    if state is None and cfg.get("pretrain", {}).get("enabled"):  # a fresh run: imitate the scripted controller
-        _pretrain(cfg, run_dir, ac, reward_scaler)
-    if state is not None:  # the learner's state, from this run's checkpoint or the forked one
-        actor_critic.load_state_dict(state["model"])
-        optimizer.load_state_dict(state["optimizer"])
-        if reward_scaler is not None and state.get("reward_scaler") is not None:
-            reward_scaler.load_state_dict(state["reward_scaler"])
-        torch.set_rng_state(state["torch_rng"])
-        frames, iteration = int(state["frames"]), int(state["iteration"])
-        log.info("%s %s at iteration %d, %d frames", "resumed from" if cfg.get("resume") else "forked from", source,
-                 iteration, frames)
-    continuing = state is not None
-    metrics_csv = MetricsCSV(run_dir / "metrics.csv", resume_iteration=iteration if continuing else None)
-    episodes_csv = MetricsCSV(run_dir / "episodes.csv", resume_iteration=frames if continuing else None,
-                              key="frame")
-    for note in metrics_csv.notes + episodes_csv.notes:  # a torn row or a lost file, repaired: say so
-        log.warning("resume: %s", note)
-        print(f"warning: resume: {note}", file=sys.stderr)
-    # one row per stretch of training (start, each resume or fork): a run continued over several sessions may
-    # have run on different machines, at different speeds and learner precisions ("auto" is resolved per machine)
-    segment = {"iteration": iteration, "frames": frames,
-               "started_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-               "kind": "resume" if cfg.get("resume") else "fork" if cfg.get("fork") else "start",
-               **machine_record(), "device": str(device),
-               "precision": "fp32" if autocast_dtype is None else "bf16",  # what agent.precision resolved to
-               "collect_threads": collect_threads, "learner_threads": learn_threads}
-    previous = _last_segment(run_dir / "segments.csv", before=iteration) if continuing else None
-    # rows of earlier stretches that did no iteration (a resume that failed at once) are dropped with the rest
-    MetricsCSV(run_dir / "segments.csv", resume_iteration=iteration - 1 if continuing else None).write(segment)
-    if previous and previous.get("precision") and previous["precision"] != segment["precision"]:
-        log.warning("the learner's precision changes from %s (on %s) to %s (on %s) at iteration %d: "
-                    "agent.precision=%s resolves per machine; set it explicitly to keep one", previous["precision"],
-                    previous.get("cpu") or "?", segment["precision"], segment["cpu"], iteration, agent["precision"])
-    log.info("segment from iteration %d on %s (%d cores, %s), torch %s, code %s, learner %s", iteration,
-             segment["cpu"], segment["cores"], segment["isa"], segment["torch"], segment["code"], segment["precision"])
-    lg = cfg["logger"]
-    wandb_run = None
-    if lg["wandb"]:
-        tags = [cfg["env"]["name"], cfg["reward"]["name"], f"seed{cfg['seed']}", budget["name"], *lg["tags"]]
-        wandb_run = WandbRun(run_dir, cfg["run_name"], cfg, lg["project"], lg["group"], tags, run_id=wandb_id)
-
-    # ---------------------------------------------------------------- collector (policy copy on the CPU)
-    # the actor as plain tensor calls (ActorCritic.collector_policy: same outputs and random draws)
-    policy = ac.collector_policy if device.type == "cpu" else copy.deepcopy(ac.collector_policy).cpu()
-    remaining = total_frames - frames
-    if remaining <= 0:
-        log.info("nothing left to train: %d of %d frames done", frames, total_frames)
-        if wandb_run is not None:
-            wandb_run.finish()
-        _evaluate_after_training(cfg, run_dir, skip_existing=True)
-        return {}
-    # A resumed run draws fresh episodes: its sims are re-seeded from the iteration it resumes at. The sims' first
-    # reset happens inside the collector, so the start curriculum's fraction goes in with their constructor.
-    if library:
-        sim_cfg = sim_cfg.replace(start_library=str(library), start_fraction=starts.fraction)
-    for c in curricula:  # the first episodes already run under the curricula's values
-        sim_cfg = sim_cfg.with_param(c.param, c.value)
-    collector = _collector(cfg, policy, frames_per_batch, math.ceil(remaining / frames_per_batch) * frames_per_batch,
-                           seed=cfg["seed"] + 1009 * iteration, sim_cfg=sim_cfg)
-    stop.install()  # again: building the workers' env in this process (TorchRL's specs) turned them off
-    _push_curricula(collector, budget["num_workers"], adr, starts, curricula)
-    buffer = ReplayBuffer(storage=LazyTensorStorage(frames_per_batch, device=device),
-                          sampler=SamplerWithoutReplacement(), batch_size=minibatch_size)
-    # what ClipPPOLoss reads from a minibatch: the buffer holds only these (a missing one fails the loss loudly);
-    # carrying the whole batch ("next", episode statistics) made sampling 2.5x slower (1.2 vs 0.46 ms of 512)
-    tk = loss_fn.tensor_keys
-    loss_keys = [*ac.actor.in_keys, tk.action, tk.sample_log_prob, tk.advantage, tk.value_target, tk.value]
-    log.info("training %s: %d frames, %d sims, %d frames per batch, %d epochs x %d minibatches, device %s",
-             cfg["run_name"], total_frames, num_sims, frames_per_batch, epochs, minibatches, device)
-    bar = tqdm(total=total_frames, initial=frames, unit="frame", disable=not cfg.get("progress", True),
-               dynamic_ncols=True)
-    row: dict = {}
-    t_collect = time.perf_counter()
-    other_s = 0.0  # the previous iteration's logging and checkpointing (measured after its row was written)
-    try:
-        for batch in collector:
-            collect_s = time.perf_counter() - t_collect
-            t_learn = time.perf_counter()
-            torch.set_num_threads(learn_threads)
-            iteration += 1
-            frames += batch.numel()
-            # ------------------------------------------------------ learn
-            lr = learning_rate(min(1.0, (frames - batch.numel()) / total_frames), agent)
-            for group in optimizer.param_groups:
-                group["lr"] = lr
-            batch = batch.to(device)
-            if reward_scaler is not None:  # the learner's rewards only; episode statistics stay unscaled
-                batch["next", "reward"] = reward_scaler(batch["next", "reward"], batch["next", "done"])
-            sums: dict[str, float] = {}
-            n_updates = 0
-            for epoch in range(epochs):
-                if epoch == 0 or agent["recompute_gae_each_epoch"]:
-                    with torch.no_grad():
-                        gae(batch)
-                    buffer.empty()
-                    buffer.extend(batch.reshape(-1).select(*loss_keys))
-                for _ in range(minibatches):
-                    with learner_precision():
-                        out = loss_fn(buffer.sample())
-                    loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
-                    optimizer.zero_grad(set_to_none=True)
-                    loss.backward()
-                    grad_norm = torch.nn.utils.clip_grad_norm_(loss_fn.parameters(), agent["max_grad_norm"])
-                    optimizer.step()
-                    n_updates += 1
-                    for k in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx",
-                              "clip_fraction", "explained_variance"):
-                        sums[k] = sums.get(k, 0.0) + float(out[k].detach().mean())
-                    sums["grad_norm"] = sums.get("grad_norm", 0.0) + float(grad_norm)
-            # the batch was learned from with the statistics it was collected with; the next one sees it too
-            ac.obs_norm.update(batch["observation"])
-            if policy is not ac.collector_policy:
-                TensorDict.from_module(ac.collector_policy).data.to("cpu").to_module(policy)
-            collector.update_policy_weights_()
-            torch.set_num_threads(collect_threads)
-            t_learned = time.perf_counter()
-            learn_s = t_learned - t_learn
-            # ------------------------------------------------------ curriculum
-            episode_stats, outcomes = _episode_metrics(batch.cpu(), term_names)
-            tol_used, start_used = adr.tolerance, starts.fraction
-            curricula_used = {f"curriculum/{c.name}": c.value for c in curricula}
-            _update_curricula(adr, starts, curricula, outcomes, frames)
-            _push_curricula(collector, budget["num_workers"], adr, starts, curricula)
-            # ------------------------------------------------------ log
-            row = {"iteration": iteration, "frames": frames, "adr/tolerance": tol_used,
-                   "adr/next_tolerance": adr.tolerance, "adr/success_rate": adr.success_rate, "lr": lr,
-                   "start/fraction": start_used, "start/success_rate": starts.success_rate, **curricula_used,
-                   **{f"curriculum/{c.name}/success_rate": c.success_rate for c in curricula},
-                   "time/fps": batch.numel() / (collect_s + learn_s + other_s),
-                   "time/collect_fps": batch.numel() / collect_s,
-                   "time/collect_s": collect_s, "time/learn_s": learn_s, "time/other_s": other_s,
-                   **{f"loss/{k}" if k.startswith("loss") else f"train/{k}": v / n_updates for k, v in sums.items()},
-                   "train/success_rate": None, "train/episode_return": None, "train/episode_length": None,
-                   "train/episode_tolerance": None, "train/episodes": 0,
-                   **{f"episode/termination/{r}": None for r in TERMINATIONS},
-                   **{f"reward/{t}": None for t in term_names}}
-            row.update(episode_stats)
-            for ep_row in _episode_rows(batch.cpu(), frames - batch.numel()):
-                episodes_csv.write(ep_row)
-            metrics_csv.write(row)
-            if wandb_run is not None:
-                wandb_run.log(row, step=iteration)
-            # ------------------------------------------------------ checkpoint
-            state = {"version": CHECKPOINT_VERSION, "model": actor_critic.state_dict(),
-                     "optimizer": optimizer.state_dict(), "adr": adr.state_dict(), "frames": frames,
-                     "iteration": iteration, "torch_rng": torch.get_rng_state(), "config": cfg,
-                     "wandb_id": wandb_run.id if wandb_run else None,
-                     "reward_scaler": reward_scaler.state_dict() if reward_scaler is not None else None,
-                     "start": starts.state_dict(), "curricula": {c.name: c.state_dict() for c in curricula}}
-            atomic_torch_save(state, run_dir / "checkpoints" / "latest.pt")
-            if iteration % cfg["checkpoint_every"] == 0:
-                atomic_torch_save(state, run_dir / "checkpoints" / f"iter_{iteration:06d}.pt")
-                prune_checkpoints(run_dir / "checkpoints", cfg.get("checkpoint_keep", 0))
-            sr = row.get("train/success_rate")
-            bar.set_postfix(fps=f"{row['time/fps']:.0f}", tol=f"{tol_used:.3f}",
-                            sr="-" if sr is None else f"{sr:.2f}")
-            bar.update(batch.numel())
-            ret = row.get("train/episode_return")
-            iter_log.info("iter %d frames %d tol %.3f success %s return %s fps %.0f", iteration, frames, tol_used,
-                          "-" if sr is None else f"{sr:.2f}", "-" if ret is None else f"{ret:.1f}", row["time/fps"])
-            if stop.received:
-                raise Interrupted(stop.received, iteration, frames)
-            if frames >= total_frames:
-                break
-            t_collect = time.perf_counter()
-            other_s = t_collect - t_learned
-    finally:
-        bar.close()
-        collector.shutdown()
-        if wandb_run is not None:
-            wandb_run.finish()
-    from wbc.plots import training_curves
-
-    training_curves(run_dir / "metrics.csv", run_dir / "plots")
-    _evaluate_after_training(cfg, run_dir)
-    return row
-
-
-def _last_segment(path: Path, before: int) -> dict | None:
-    """The stretch this one continues: the last row of segments.csv that started before iteration `before` (the
-    rows the resume keeps; a stretch that did no iteration is not one), or None."""
-    if not path.is_file():
-        return None
-    with open(path, newline="") as f:
-        rows = [r for r in csv.DictReader(f) if int(r["iteration"]) < before]
-    return rows[-1] if rows else None
+    elif cfg.get("pretrain", {}).get("enabled"):  # a fresh run: imitate the scripted controller
+        _pretrain(cfg, run_dir, learner.ac, learner.reward_scaler)
+    if state is None:
+        return 0, 0, None
+    learner.load_state_dict(state)
+    torch.set_rng_state(state["torch_rng"])
+    frames, iteration = int(state["frames"]), int(state["iteration"])
+    log.info("%s %s at iteration %d, %d frames", "resumed from" if cfg.get("resume") else "forked from", source,
+             iteration, frames)
+    return frames, iteration, state
 
 
 def _start_library(cfg: dict, run_dir: Path) -> Path:

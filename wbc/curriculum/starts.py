@@ -14,7 +14,6 @@ from __future__ import annotations
 from typing import Iterable
 
 from wbc.curriculum.adr import SuccessBuffers
-from wbc.envs.start_library import StartLibrary  # noqa: F401  (the library the sims start from)
 
 
 class StartCurriculum(SuccessBuffers):

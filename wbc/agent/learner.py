@@ -1,0 +1,122 @@
+"""The PPO learner: network, TorchRL's `ClipPPOLoss` and GAE, Adam, reward scaling and precision, and one update.
+
+`PPOLearner.update(batch, lr)` is one PPO iteration's learning on a collected batch: scale the rewards (the learner's
+copy only), GAE once (or every epoch), `epochs x minibatches` clipped-PPO steps on the keys the loss reads, then the
+running observation statistics from the batch (after the epochs: the batch is learned from with the statistics it
+was collected with, so the stored log-probs stay exact). The trainer (`wbc.train`) owns the loop around it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+from dataclasses import dataclass
+from functools import partial
+
+import torch
+from tensordict import TensorDict
+from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+
+from wbc.agent.models import ActorCritic, actor_critic_for
+from wbc.agent.ppo import learning_rate, make_loss, make_optimizer, pick_precision
+from wbc.agent.reward_scaling import RewardScaler
+
+LOSS_STATS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction",
+              "explained_variance")
+
+
+@dataclass(frozen=True)
+class Sizes:
+    """The batch arithmetic of a run, in one place."""
+
+    epochs: int
+    minibatches: int
+    num_sims: int
+    frames_per_batch: int
+    total_frames: int
+
+    @property
+    def minibatch_size(self) -> int:
+        return self.frames_per_batch // self.minibatches
+
+    @classmethod
+    def of(cls, cfg: dict) -> "Sizes":
+        agent, budget = cfg["agent"], cfg["budget"]
+        num_sims = budget["num_workers"] * budget["sims_per_worker"]
+        return cls(budget["epochs"] or agent["epochs"], budget["minibatches"] or agent["minibatches"], num_sims,
+                   num_sims * budget["steps_per_sim"], budget["frames"])
+
+
+class PPOLearner:
+    def __init__(self, agent: dict, sim, sizes: Sizes, device: torch.device) -> None:
+        """`sim`: one `WBCEnv` of the run (its spaces size the network); builds the network with torch's current
+        random state."""
+        self.agent, self.sizes, self.device = agent, sizes, device
+        self.ac: ActorCritic = actor_critic_for(sim, agent)
+        self.module = self.ac.module.to(device)
+        self.loss_fn, self.gae = make_loss(self.ac, agent)
+        self.optimizer = make_optimizer(self.loss_fn.parameters(), agent)
+        self.reward_scaler = (RewardScaler(agent["gamma"], agent["reward_clip"]) if agent["reward_norm"] == "running"
+                              else None)
+        self.autocast_dtype = pick_precision(agent["precision"], device)
+        self.precision = (partial(torch.autocast, device.type, dtype=self.autocast_dtype)
+                          if self.autocast_dtype is not None else contextlib.nullcontext)
+        # the actor as plain tensor calls (ActorCritic.collector_policy: same outputs and random draws), on the CPU
+        self.policy = (self.ac.collector_policy if device.type == "cpu"
+                       else copy.deepcopy(self.ac.collector_policy).cpu())
+        self.buffer = ReplayBuffer(storage=LazyTensorStorage(sizes.frames_per_batch, device=device),
+                                   sampler=SamplerWithoutReplacement(), batch_size=sizes.minibatch_size)
+        # what ClipPPOLoss reads from a minibatch: the buffer holds only these (a missing one fails the loss loudly);
+        # carrying the whole batch ("next", episode statistics) made sampling 2.5x slower (1.2 vs 0.46 ms of 512)
+        tk = self.loss_fn.tensor_keys
+        self.loss_keys = [*self.ac.actor.in_keys, tk.action, tk.sample_log_prob, tk.advantage, tk.value_target,
+                          tk.value]
+
+    @property
+    def precision_name(self) -> str:
+        return "fp32" if self.autocast_dtype is None else "bf16"
+
+    def lr_at(self, frames_before: int) -> float:
+        return learning_rate(min(1.0, frames_before / self.sizes.total_frames), self.agent)
+
+    def update(self, batch: TensorDict, lr: float) -> dict[str, float]:
+        """One iteration's PPO epochs on `batch` (rewards scaled in place); returns the mean loss statistics."""
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+        if self.reward_scaler is not None:  # the learner's rewards only; episode statistics stay unscaled
+            batch["next", "reward"] = self.reward_scaler(batch["next", "reward"], batch["next", "done"])
+        sums: dict[str, float] = {}
+        n_updates = 0
+        for epoch in range(self.sizes.epochs):
+            if epoch == 0 or self.agent["recompute_gae_each_epoch"]:
+                with torch.no_grad():
+                    self.gae(batch)
+                self.buffer.empty()
+                self.buffer.extend(batch.reshape(-1).select(*self.loss_keys))
+            for _ in range(self.sizes.minibatches):
+                with self.precision():
+                    out = self.loss_fn(self.buffer.sample())
+                loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                grad_norm = torch.nn.utils.clip_grad_norm_(self.loss_fn.parameters(), self.agent["max_grad_norm"])
+                self.optimizer.step()
+                n_updates += 1
+                for k in LOSS_STATS:
+                    sums[k] = sums.get(k, 0.0) + float(out[k].detach().mean())
+                sums["grad_norm"] = sums.get("grad_norm", 0.0) + float(grad_norm)
+        # the batch was learned from with the statistics it was collected with; the next one sees it too
+        self.ac.obs_norm.update(batch["observation"])
+        if self.policy is not self.ac.collector_policy:
+            TensorDict.from_module(self.ac.collector_policy).data.to("cpu").to_module(self.policy)
+        return {f"loss/{k}" if k.startswith("loss") else f"train/{k}": v / n_updates for k, v in sums.items()}
+
+    def state_dict(self) -> dict:
+        return {"model": self.module.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "reward_scaler": self.reward_scaler.state_dict() if self.reward_scaler is not None else None}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.module.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        if self.reward_scaler is not None and state.get("reward_scaler") is not None:
+            self.reward_scaler.load_state_dict(state["reward_scaler"])
