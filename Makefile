@@ -56,7 +56,7 @@ EVAL_EPISODES_laptop = 50
 EVAL_EPISODES_paper = 100
 RESULTS ?= experiments/results
 # How each budget's sweep uses the machine: on 2 cores two jobs of 1 x 16 sims side by side (joblib) train ~1.6x
-# more frames per hour than one job of 2 x 8 at a time (experiments/results/README.md); paper: set a launcher.
+# more frames per hour than one job of 2 x 8 at a time (experiments/LOG.md); paper: set a launcher.
 SWEEP_ARGS_smoke =
 SWEEP_ARGS_laptop = hydra/launcher=joblib hydra.launcher.n_jobs=2 budget.num_workers=1 budget.sims_per_worker=16 budget.learner_threads=1
 SWEEP_ARGS_paper =

@@ -13,4 +13,4 @@ steps_per_sim: 128
 epochs: 4
 minibatches: 4
 eval_episodes: 100
-learner_threads: 1         # one core; 2 takes the second core while learning (1,447 -> 1,688 frames/s measured)
+learner_threads: 1         # one core while learning; 2 also takes the second core (benchmarks.md has the speeds)

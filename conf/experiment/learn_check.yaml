@@ -2,7 +2,7 @@
 # `make learn-check` (experiments/learn_check.py): a configuration of the real Gap-env that a working learner
 # solves in minutes. The tunnel is widened to 1.2 m with the goal at its mouth, and the robot spawns 1.6 m
 # (+-0.4 m in x and y) in front of it, so the EE starts a median 0.48 m from the goal: uniform random actions
-# succeed in ~30 % of episodes and standing still in ~13 % (measured 2026-12-15, 60 episodes each), so a policy
+# succeed in ~30 % of episodes and standing still in ~13 % (experiments/learn_check.py measures the first), so a policy
 # must steer towards the goal from where it starts and then hold still for 1 s. 0.3 m tolerance, 8 s timeout.
 defaults:
   - override /agent: ppo_fast
