@@ -128,10 +128,16 @@ def run_sb3(run_dir: Path, env: str, reward: str, tolerance_m: float, frames: in
         venv = VecNormalize.load(str(norm_path), venv)
         model = PPO.load(str(model_path), env=venv, device="cpu")
     else:
-        venv = VecNormalize(venv, gamma=0.99)
-        model = PPO("MlpPolicy", venv, n_steps=128, batch_size=512, n_epochs=10, gamma=0.99, gae_lambda=0.95,
-                    ent_coef=0.003760312514286235, learning_rate=2.5e-4, clip_range=0.2, vf_coef=0.5,
-                    max_grad_norm=0.5, seed=seed, device="cpu", verbose=0)
+        # the settings of wbc's `agent=ppo_fast budget=compare` (conf/), so that both learners train alike
+        from wbc.confio import load_option
+
+        ag, bud = load_option("agent", "ppo_fast"), load_option("budget", "compare")
+        venv = VecNormalize(venv, gamma=ag["gamma"], clip_obs=ag["obs_clip"], clip_reward=ag["reward_clip"])
+        model = PPO("MlpPolicy", venv, n_steps=bud["steps_per_sim"],
+                    batch_size=n_envs * bud["steps_per_sim"] // ag["minibatches"], n_epochs=ag["epochs"],
+                    gamma=ag["gamma"], gae_lambda=ag["gae_lambda"], ent_coef=ag["entropy_coef"],
+                    learning_rate=ag["lr"], clip_range=ag["clip_epsilon"], vf_coef=ag["critic_coef"],
+                    max_grad_norm=ag["max_grad_norm"], seed=seed, device="cpu", verbose=0)
     episodes = run_dir / "episodes.csv"
     done_frames = model.num_timesteps
     if resumed:  # drop episodes logged after the checkpoint (they are collected again)

@@ -40,12 +40,13 @@ from torchrl.envs import EnvCreator
 import wbc  # noqa: F401  (registers the ids)
 from wbc.agent.models import make_actor_critic
 from wbc.agent.ppo import make_loss, make_optimizer
+from wbc.confio import load_option
 from wbc.envs.batched import make_batched_env
 from wbc.envs.sims import SimBatch
 from wbc.runlog import machine_record
 
-AGENT = {"lr": 2.5e-4, "adam_eps": 1e-5, "clip_epsilon": 0.2, "clip_value": False, "entropy_coef": 0.00376,
-         "critic_coef": 0.5, "normalize_advantage": True, "gamma": 0.999, "gae_lambda": 0.8}
+# the paper agent's PPO settings, from conf/agent/ppo.yaml (the benchmark times the configuration users train with)
+AGENT = load_option("agent", "ppo")
 ENV_IDS = ("wbc/Gap-v0", "wbc/Corridor-v0")
 DEFAULT_E2E = ("old=budget=laptop agent.precision=fp32@old", "new=budget=laptop",
                "new-learner-1-thread=budget=laptop budget.learner_threads=1",
