@@ -47,26 +47,57 @@ class LidarParams:
             raise ValueError("lidar.noise_std_m must be >= 0 and lidar.dropout_prob in [0, 1]")
 
 
+# below this many boxes in a sim the LIDAR tests every box; above, only those within reach of each sensor
+BROAD_PHASE_MIN_BOXES = 8
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _first_hit(boxes, i, idx, k, ox, oy, dx, dy, r_min, r_max):  # pragma: no cover - compiled
+    """The slab test of one ray against boxes idx[:k] of sim i (idx None: boxes 0..k-1)."""
+    ix = 1.0 / (dx if dx != 0.0 else 1e-300)
+    iy = 1.0 / (dy if dy != 0.0 else 1e-300)
+    best = r_max
+    for q in range(k):
+        m = q if idx is None else idx[q]
+        ax = (boxes[i, m, 0] - ox) * ix
+        bx = (boxes[i, m, 2] - ox) * ix
+        ay = (boxes[i, m, 1] - oy) * iy
+        by = (boxes[i, m, 3] - oy) * iy
+        tnear = max(max(min(ax, bx), min(ay, by)), r_min)
+        tfar = min(max(ax, bx), max(ay, by))
+        if tnear <= tfar and tnear <= r_max and tnear < best:
+            best = tnear
+    return best
+
+
 @numba.njit(cache=True, nogil=True)
 def _cast_kernel(origins, dirs, boxes, counts, r_min, r_max, out):  # pragma: no cover - compiled
     n, rays = dirs.shape[0], dirs.shape[1]
+    near = np.empty(boxes.shape[1], dtype=np.int64)  # the boxes within reach of the current origin
+    reach2 = (r_max + 1e-6) * (r_max + 1e-6)
     for i in range(n):
+        if counts[i] <= BROAD_PHASE_MIN_BOXES:  # a few boxes (Gap-env): testing them all is cheaper
+            for j in range(rays):
+                out[i, j] = _first_hit(boxes, i, None, counts[i], origins[i, j, 0], origins[i, j, 1],
+                                       dirs[i, j, 0], dirs[i, j, 1], r_min, r_max)
+            continue
+        k = 0
+        px, py = np.inf, np.inf
         for j in range(rays):
             ox, oy = origins[i, j, 0], origins[i, j, 1]
-            dx, dy = dirs[i, j, 0], dirs[i, j, 1]
-            ix = 1.0 / (dx if dx != 0.0 else 1e-300)
-            iy = 1.0 / (dy if dy != 0.0 else 1e-300)
-            best = r_max
-            for m in range(counts[i]):
-                ax = (boxes[i, m, 0] - ox) * ix
-                bx = (boxes[i, m, 2] - ox) * ix
-                ay = (boxes[i, m, 1] - oy) * iy
-                by = (boxes[i, m, 3] - oy) * iy
-                tnear = max(max(min(ax, bx), min(ay, by)), r_min)
-                tfar = min(max(ax, bx), max(ay, by))
-                if tnear <= tfar and tnear <= r_max and tnear < best:
-                    best = tnear
-            out[i, j] = best
+            if ox != px or oy != py:
+                # broad phase, once per sensor (its beams share an origin): a box farther than r_max from the
+                # origin cannot be entered within r_max (the slab entry distance is at least the point-box
+                # distance), so only the others are tested; the margin keeps rounding from dropping a grazing box
+                px, py = ox, oy
+                k = 0
+                for m in range(counts[i]):
+                    ddx = max(boxes[i, m, 0] - ox, 0.0, ox - boxes[i, m, 2])
+                    ddy = max(boxes[i, m, 1] - oy, 0.0, oy - boxes[i, m, 3])
+                    if ddx * ddx + ddy * ddy <= reach2:
+                        near[k] = m
+                        k += 1
+            out[i, j] = _first_hit(boxes, i, near, k, ox, oy, dirs[i, j, 0], dirs[i, j, 1], r_min, r_max)
 
 
 def cast_rays(origins: np.ndarray, dirs: np.ndarray, boxes_2d: np.ndarray, counts: np.ndarray, r_min: float,
