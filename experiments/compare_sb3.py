@@ -68,7 +68,7 @@ def sim_batch_vec_env(env_id: str, cfg, n_envs: int):
             self._actions = np.asarray(actions, dtype=np.int64)
 
         def step_wait(self):
-            obs, reward, term, trunc, info = self.batch.step(self._actions)
+            obs, reward, term, trunc, info = self.batch.act(self._actions)
             dones = term | trunc
             infos = [{} for _ in range(self.num_envs)]
             for i in np.flatnonzero(dones):

@@ -36,6 +36,7 @@ class EnvCfg:
     name: str = MISSING
     id: str = MISSING
     timeout_s: float = 120.0
+    action_repeat: int = 1  # simulator steps per action (the policy decides every action_repeat x 0.04 s)
     prob_new_layout: float = 0.25
     prob_proceed: float = 0.0
     obs_noise: bool = True

@@ -163,7 +163,7 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
         for i in idx:
             step_actions[i] = envs[i]._checked_action(actions[i])  # before the int64 row would cast a float
         obs_before = obs.copy() if job.record_transitions else None
-        all_obs, rewards, terminated, truncated, infos = batch.step(step_actions, check=False)
+        all_obs, rewards, terminated, truncated, infos = batch.act(step_actions, check=False)
         for i in idx:
             obs[i] = all_obs[i]
             r, a = float(rewards[i]), active[i]

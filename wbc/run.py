@@ -172,7 +172,12 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
     except (CheckpointError, RunDirLocked) as e:  # unusable checkpoint, a failed save (full disk), a locked dir
         _fail(str(e))
     except Interrupted as e:  # SIGTERM / SIGINT: the last whole iteration is checkpointed
-        print(f"interrupted ({e}); continue with: python -m wbc.run resume={run_dir}", file=sys.stderr)
+        how = f"python -m wbc.run resume={run_dir}" if e.iteration else "the same command, hydra.run.dir included"
+        print(f"interrupted ({e}); continue with: {how}", file=sys.stderr)
+        sys.exit(EXIT_INTERRUPTED)
+    except KeyboardInterrupt as e:  # a second signal: the iteration under way is abandoned, the last checkpoint stands
+        print(f"interrupted ({e or 'KeyboardInterrupt'}); the last checkpoint stands; continue with: python -m wbc.run "
+              f"resume={run_dir}", file=sys.stderr)
         sys.exit(EXIT_INTERRUPTED)
     evals = sorted(p.name for p in run_dir.glob("eval-*.json"))
     print(f"\nrun written to {run_dir}/: config .hydra/config.yaml, metrics.csv, episodes.csv, train.log, "

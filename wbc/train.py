@@ -130,7 +130,9 @@ class Interrupted(Exception):
     EXIT_INTERRUPTED; `resume=` continues it)."""
 
     def __init__(self, signame: str, iteration: int, frames: int) -> None:
-        super().__init__(f"{signame}: stopped after iteration {iteration} ({frames} frames), checkpoint written")
+        super().__init__(f"{signame}: stopped after iteration {iteration} ({frames} frames), checkpoint written"
+                         if iteration else f"{signame}: stopped before the first iteration (no checkpoint yet; the "
+                         f"recorded demonstrations are kept and reused by the same command)")
         self.signame, self.iteration, self.frames = signame, iteration, frames
 
 
@@ -235,7 +237,7 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals) -> dict:
     probe.close()
     curricula = Curricula(cfg, sizes.num_sims)
     library = _start_library(cfg, run_dir) if curricula.starts.enabled else None
-    frames, iteration, state = _restore(cfg, run_dir, learner, curricula, sizes)
+    frames, iteration, state = _restore(cfg, run_dir, learner, curricula, sizes, stop)
     segment = {"iteration": iteration, "frames": frames,
                "started_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                "kind": "resume" if cfg.get("resume") else "fork" if cfg.get("fork") else "start",
@@ -339,8 +341,8 @@ def _report(bar, row: dict, n: int) -> None:
                   row["time/fps"])
 
 
-def _restore(cfg: dict, run_dir: Path, learner: PPOLearner, curricula: Curricula,
-             sizes: Sizes) -> tuple[int, int, dict | None]:
+def _restore(cfg: dict, run_dir: Path, learner: PPOLearner, curricula: Curricula, sizes: Sizes,
+             stop: _StopSignals) -> tuple[int, int, dict | None]:
     """(frames, iteration, state): a resume continues this run's checkpoint (learner, curricula, RNG); a fork
     starts from another run's learner with this run's curricula and copies its CSVs; a fresh run may pretrain."""
     latest = run_dir / "checkpoints" / "latest.pt"
@@ -363,7 +365,7 @@ def _restore(cfg: dict, run_dir: Path, learner: PPOLearner, curricula: Curricula
             if (source.parent.parent / name).is_file():
                 shutil.copyfile(source.parent.parent / name, run_dir / name)
     elif cfg.get("pretrain", {}).get("enabled"):  # a fresh run: imitate the scripted controller
-        _pretrain(cfg, run_dir, learner.ac, learner.reward_scaler)
+        _pretrain(cfg, run_dir, learner.ac, learner.reward_scaler, stop)
     if state is None:
         return 0, 0, None
     learner.load_state_dict(state)
@@ -390,7 +392,7 @@ def _start_library(cfg: dict, run_dir: Path) -> Path:
     return path
 
 
-def _pretrain(cfg: dict, run_dir: Path, ac, reward_scaler) -> None:
+def _pretrain(cfg: dict, run_dir: Path, ac, reward_scaler, stop: _StopSignals) -> None:
     """pretrain=scripted: record the scripted demonstrations once (run_dir/demos.npz) and fit `ac` to them."""
     import json
 
@@ -405,6 +407,8 @@ def _pretrain(cfg: dict, run_dir: Path, ac, reward_scaler) -> None:
     rounds = []
     demos = None
     for r in range(p["dagger_rounds"] + 1):  # round 0: the controller's own episodes; then DAgger's
+        if stop.received:  # the rounds recorded so far stay on disk: a rerun of the run fits them again
+            raise Interrupted(stop.received, 0, 0)
         path = run_dir / ("demos.npz" if r == 0 else f"dagger_{r}.npz")
         if not path.is_file():  # recorded once per run; a restarted pretraining reads them back
             t = time.perf_counter()

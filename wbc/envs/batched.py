@@ -119,7 +119,7 @@ class BatchedWBCEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         n = len(self.sims)
-        obs, reward, term, trunc, info = self.batch.step(tensordict.get("action").numpy())
+        obs, reward, term, trunc, info = self.batch.act(tensordict.get("action").numpy())
         self._obs[:] = obs
         self._ret += reward
         self._len += 1

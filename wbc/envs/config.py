@@ -229,6 +229,7 @@ class WBCEnvCfg:
     noise: NoiseCfg = field(default_factory=NoiseCfg)
     tolerance_m: float = 0.5
     timeout_s: float = 120.0
+    action_repeat: int = 1  # simulator steps per action (1: the paper's 25 Hz decisions)
     prob_new_layout: float = 0.25
     prob_proceed: float = 0.0  # Corridor-env's continuous mode (SPEC §5.1)
     hpf_cells_per_m: float = 8.0
@@ -260,6 +261,8 @@ class WBCEnvCfg:
         if isinstance(self.render_size, tuple) and self.render_size and min(self.render_size) < 1:
             raise ValueError(f"render_size: {self.render_size!r} must be positive")
         _positive("", tolerance_m=self.tolerance_m, timeout_s=self.timeout_s, hpf_cells_per_m=self.hpf_cells_per_m)
+        if not 1 <= self.action_repeat <= 100:
+            raise ValueError(f"action_repeat: {self.action_repeat} must be in 1..100")
         _unit("", prob_new_layout=self.prob_new_layout, prob_proceed=self.prob_proceed,
               start_fraction=self.start_fraction)
         _choice("", "render_mode", self.render_mode, RENDER_MODES)
@@ -328,7 +331,7 @@ class WBCEnvCfg:
                     vel_obs_noise: float = 1e-3, prob_new_layout: float = 0.25, prob_proceed: float = 0.0,
                     hpf_cells_per_m: float = 8.0, render_mode: str | None = None,
                     render_size: tuple[int, int] = (480, 360), start_library: str | None = None,
-                    start_fraction: float = 1.0) -> WBCEnvCfg:
+                    start_fraction: float = 1.0, action_repeat: int = 1) -> WBCEnvCfg:
         """The keyword form of the gymnasium env: a reward variant by name or mapping plus optional overrides of
         its fields, and the params dataclasses as mappings of overrides (`scene_params` on top of the scene's
         generator defaults)."""
@@ -368,7 +371,7 @@ class WBCEnvCfg:
                            vel_obs_std=vel_obs_noise),
             tolerance_m=tolerance_m, timeout_s=timeout_s, prob_new_layout=prob_new_layout,
             prob_proceed=prob_proceed, hpf_cells_per_m=hpf_cells_per_m, start_library=start_library,
-            start_fraction=start_fraction, render_mode=render_mode,
+            start_fraction=start_fraction, render_mode=render_mode, action_repeat=action_repeat,
             render_size=tuple(render_size) if isinstance(render_size, list) else render_size)
 
     @classmethod
@@ -379,7 +382,7 @@ class WBCEnvCfg:
         kwargs = {"reward": reward, "timeout_s": env["timeout_s"], "prob_new_layout": env["prob_new_layout"],
                   "prob_proceed": env["prob_proceed"], "obs_noise": env["obs_noise"],
                   "action_noise": env["action_noise"], "lidar_params": dict(env["lidar"]),
-                  "scene_params": dict(env["scene"]), **overrides}
+                  "scene_params": dict(env["scene"]), "action_repeat": env.get("action_repeat", 1), **overrides}
         try:
             return as_env_cfg(env["id"], kwargs)
         except ValueError as e:
@@ -389,6 +392,7 @@ class WBCEnvCfg:
 # field path of a WBCEnvCfg message -> the Hydra config key it came from
 CONFIG_KEYS = (("env id:", "env.id:"), ("scene_params.", "env.scene."), ("lidar.", "env.lidar."),
                ("noise.obs:", "env.obs_noise:"), ("noise.action:", "env.action_noise:"), ("timeout_s:", "env.timeout_s:"),
+               ("action_repeat:", "env.action_repeat:"),
                ("prob_new_layout:", "env.prob_new_layout:"), ("prob_proceed:", "env.prob_proceed:"))
 
 

@@ -65,8 +65,9 @@ class SimBatch:
         first = sims[0]
         for s in sims[1:]:
             if (s.robot_p, s.lidar_p, s.reward_fn.weights, s.scene_kind, s.timeout_s, s.hold_time_s,
-                    s.hold_shape) != (first.robot_p, first.lidar_p, first.reward_fn.weights, first.scene_kind,
-                                      first.timeout_s, first.hold_time_s, first.hold_shape):
+                    s.hold_shape, s.action_repeat) != (first.robot_p, first.lidar_p, first.reward_fn.weights,
+                                                       first.scene_kind, first.timeout_s, first.hold_time_s,
+                                                       first.hold_shape, first.action_repeat):
                 raise ValueError("SimBatch: sims must share one configuration")
         self.sims = sims
         self.n = n = len(sims)
@@ -164,6 +165,55 @@ class SimBatch:
         return scan, obs
 
     # ------------------------------------------------------------------ the step
+    def act(self, actions: np.ndarray, check: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                                    dict]:
+        """One action of every sim, held for `action_repeat` simulator steps (`step`'s returns, the rewards and the
+        reward terms summed over the steps; with action_repeat 1 exactly `step`). A sim whose episode ends on a step
+        stops there: its later steps are undone (robot, hold and path state, its last termination), so it returns
+        the observation, termination and state of the step it ended on, as with one step per action."""
+        repeat = self.sims[0].action_repeat
+        out = self.step(actions, check)
+        if repeat == 1:
+            return out
+        obs, reward, terminated, truncated, info = out
+        reward, info = reward.copy(), {k: v.copy() for k, v in info.items()}
+        for _ in range(repeat - 1):
+            ended = terminated | truncated
+            if ended.all():
+                break
+            frozen = self._row_state(ended)
+            o, r, te, tr, inf = self.step(actions, check=False)
+            self._restore_rows(ended, frozen)
+            live = ~ended
+            obs[live], reward[live] = o[live], reward[live] + r[live]
+            terminated, truncated = terminated | (te & live), truncated | (tr & live)
+            info["terms"][live] += inf["terms"][live]
+            for k in ("termination", "success", "goal_dist_m", "tolerance_m"):
+                info[k][live] = inf[k][live]
+        return obs, reward, terminated, truncated, info
+
+    def _row_state(self, rows: np.ndarray) -> dict:
+        st = self.robot_state
+        return {**{f: getattr(st, f)[rows].copy() for f in st.FIELDS},
+                **{k: getattr(self, k)[rows].copy() for k in ("hold_count", "steps", "path_dev", "path_left")},
+                "accumulated_hold": np.asarray(self.reward_fn.accumulated_hold)[rows].copy(),
+                "touching": self._touching[rows].copy(),
+                "last_termination": [self.sims[i]._last_termination for i in np.flatnonzero(rows)]}
+
+    def _restore_rows(self, rows: np.ndarray, saved: dict) -> None:
+        st = self.robot_state
+        for f in st.FIELDS:
+            getattr(st, f)[rows] = saved[f]
+        for k in ("hold_count", "steps", "path_dev", "path_left"):
+            getattr(self, k)[rows] = saved[k]
+        acc = np.array(self.reward_fn.accumulated_hold, dtype=np.float64, copy=True)
+        acc[rows] = saved["accumulated_hold"]
+        self.reward_fn.accumulated_hold = acc
+        self._touching[rows] = saved["touching"]
+        for i, last in zip(np.flatnonzero(rows), saved["last_termination"]):
+            self.sims[i]._last_termination = last
+            self.sims[i].robot.mark_moved()  # PyBullet's bodies are synced from the restored state when next asked
+
     def step(self, actions: np.ndarray, check: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                                                      dict]:
         """One step of every sim. `actions` [n, 5] integer bins (checked unless the caller did, `check=False`). Returns observations [n, 412] float32, rewards

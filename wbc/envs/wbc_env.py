@@ -61,6 +61,7 @@ class WBCEnv(gym.Env):
         self.scene_kind, self.scene_p = cfg.scene, cfg.scene_params
         self.tolerance_m = cfg.tolerance_m
         self.timeout_s = cfg.timeout_s
+        self.action_repeat = cfg.action_repeat
         self.dt = self.robot_p.dt_s
         self.max_steps = int(round(self.timeout_s / self.dt))
         self.hold_steps_needed = int(round(self.hold_time_s / self.dt))
@@ -268,7 +269,7 @@ class WBCEnv(gym.Env):
         b = self._batch
         if b.n != 1:
             raise RuntimeError("this sim belongs to a batch of several: step the batch (BatchedWBCEnv)")
-        obs, reward, terminated, truncated, info = b.step(action[None], check=False)
+        obs, reward, terminated, truncated, info = b.act(action[None], check=False)
         code = int(info["termination"][0])
         info = {"reward_terms": {k: float(info["terms"][0, j]) for j, k in enumerate(b.term_names)},
                 "termination": TERMINATIONS[code - 1] if code else "", "is_success": bool(info["success"][0]),
