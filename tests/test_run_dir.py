@@ -140,3 +140,24 @@ def test_evaluation_refuses_duplicate_tolerances_and_caps_its_workers(tmp_path, 
     monkeypatch.setattr(ev.mp, "get_context", lambda method: Ctx)
     ev.rollouts("wbc/Gap-v0", {}, 0.5, [1, 2], "random", None, workers=64)
     assert started == [2]  # one process per job, not 64
+
+
+def test_a_resumed_run_equals_the_uninterrupted_one_bit_for_bit(tmp_path):
+    """One worker process: the checkpoint carries the sims' generators and mid-episode states
+    (checkpoints/latest.sims.pkl), so stopping at iteration 3 and resuming gives the same metrics (every column but
+    the timers) and the same episodes as running 6 iterations at once."""
+    common = ["env.timeout_s=3.0"]  # episodes of 75 steps: several end on each side of the resume
+    whole, parts = tmp_path / "whole", tmp_path / "parts"
+    assert wbc_run(whole, "budget.frames=3072", *common).returncode == 0
+    assert wbc_run(parts, "budget.frames=1536", *common).returncode == 0
+    r = subprocess.run([sys.executable, "-m", "wbc.run", f"resume={parts}", "budget.frames=3072"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "the sims continue their episodes" in (parts / "train.log").read_text()
+    for name in ("metrics.csv", "episodes.csv"):
+        a, b = rows(whole / name), rows(parts / name)
+        assert len(a) == len(b) and len(a) > 0
+        for x, y in zip(a, b):
+            assert {k: v for k, v in x.items() if not k.startswith("time/")} == \
+                   {k: v for k, v in y.items() if not k.startswith("time/")}
+    assert len(rows(whole / "episodes.csv")) > 10

@@ -344,6 +344,20 @@ class RunLock:
             self._fd = None
 
 
+def load_sim_state(run_dir: Path, iteration: int) -> dict | None:
+    """The sims' state saved with checkpoint `iteration` (checkpoints/latest.sims.pkl), or None if there is none
+    for that iteration (a run from before exact resume, several workers, or a fallback to an older checkpoint)."""
+    path = Path(run_dir) / "checkpoints" / "latest.sims.pkl"
+    if not path.is_file():
+        return None
+    try:
+        with open(path, "rb") as f:  # written by this package's trainer into its own run directory
+            data = pickle.load(f)
+    except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError):
+        return None
+    return data["sims"] if data.get("iteration") == iteration else None
+
+
 def last_segment(path: Path, before: int) -> dict | None:
     """The stretch a resumed run continues: the last row of segments.csv that started before iteration `before`
     (the rows the resume keeps; a stretch that did no iteration is not one), or None."""
@@ -398,8 +412,17 @@ class RunLog:
         if self.wandb is not None:
             self.wandb.log(dict(row), step=row["iteration"])
 
-    def checkpoint(self, state: Mapping[str, Any]) -> None:
+    def checkpoint(self, state: Mapping[str, Any], sims: Mapping[str, Any] | None = None) -> None:
+        """latest.pt (and iter_*.pt on the cadence); `sims`: the sims' state for an exact resume, written first to
+        latest.sims.pkl with the iteration it belongs to (a resume uses it only when the two agree)."""
         folder = self.run_dir / "checkpoints"
+        if sims is not None:
+            tmp = folder / "latest.sims.pkl.tmp"
+            with open(tmp, "wb") as f:
+                pickle.dump({"iteration": state["iteration"], "sims": sims}, f, protocol=pickle.HIGHEST_PROTOCOL)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, folder / "latest.sims.pkl")
         atomic_torch_save(dict(state), folder / "latest.pt")
         if state["iteration"] % self.cfg["checkpoint_every"] == 0:
             atomic_torch_save(dict(state), folder / f"iter_{state['iteration']:06d}.pt")

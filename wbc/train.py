@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import math
 import shutil
 import signal
 import sys
@@ -33,7 +32,7 @@ from wbc.envs.batched import make_batched_env, make_worker_env
 from wbc.envs.config import WBCEnvCfg
 from wbc.envs.wbc_env import TERMINATIONS
 from wbc.runlog import (CHECKPOINT_VERSION, CheckpointError, ForeignCheckpointError, RunLock, RunLog,
-                        load_checkpoint, machine_record, newest_valid_checkpoint)
+                        load_checkpoint, load_sim_state, machine_record, newest_valid_checkpoint)
 
 log = logging.getLogger("wbc.train")
 # one line per PPO iteration: always in train.log; on the console only without the progress bar, which it would break
@@ -254,13 +253,18 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals) -> dict:
     # reset happens inside the collector, so the curricula's values go in with their constructor.
     if library:
         sim_cfg = sim_cfg.replace(start_library=str(library), start_fraction=curricula.starts.fraction)
-    left = sizes.total_frames - frames
-    collector = _collector(cfg, learner.policy, sizes.frames_per_batch,
-                           math.ceil(left / sizes.frames_per_batch) * sizes.frames_per_batch,
+    # endless (-1): the loop stops at the budget itself, so that the collector's sims are still open when the last
+    # iteration's checkpoint records their state (TorchRL closes them on yielding its last batch)
+    collector = _collector(cfg, learner.policy, sizes.frames_per_batch, -1,
                            seed=cfg["seed"] + 1009 * iteration, sim_cfg=curricula.sim_cfg(sim_cfg))
     stop.install()  # again: building the workers' env in this process (TorchRL's specs) turned them off
     push = partial(_push, collector, cfg["budget"]["num_workers"])
     curricula.push(push)
+    one_process = cfg["budget"]["num_workers"] == 1
+    if state is not None and cfg.get("resume"):
+        exact = one_process and _continue_episodes(collector, run_dir, state)
+        if not exact and learner.reward_scaler is not None:
+            learner.reward_scaler._ret = None  # fresh episodes: fresh discounted returns
     log.info("training %s: %d frames, %d sims, %d frames per batch, %d epochs x %d minibatches, device %s",
              cfg["run_name"], sizes.total_frames, sizes.num_sims, sizes.frames_per_batch, sizes.epochs,
              sizes.minibatches, device)
@@ -298,7 +302,8 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals) -> dict:
             runlog.write(row, _episode_rows(batch.cpu(), frames - batch.numel()))
             runlog.checkpoint({"version": CHECKPOINT_VERSION, **learner.state_dict(), **curricula.state_dict(),
                                "frames": frames, "iteration": iteration, "torch_rng": torch.get_rng_state(),
-                               "config": cfg, "wandb_id": runlog.wandb_id})
+                               "config": cfg, "wandb_id": runlog.wandb_id},
+                              sims=collector.env.sim_state() if one_process else None)
             _report(bar, row, batch.numel())
             if stop.received:
                 raise Interrupted(stop.received, iteration, frames)
@@ -315,6 +320,20 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals) -> dict:
     training_curves(run_dir / "metrics.csv", run_dir / "plots")
     _evaluate_after_training(cfg, run_dir)
     return row
+
+
+def _continue_episodes(collector, run_dir: Path, state: dict) -> bool:
+    """Exact resume (one process): the sims continue the episodes they were in at the checkpoint, with their
+    generators, and the torch generator is where the checkpoint left it, so the run goes on as if never stopped."""
+    sims = load_sim_state(run_dir, int(state["iteration"]))
+    if sims is None:
+        log.info("resume: no sim state for iteration %d; every sim starts a fresh episode", int(state["iteration"]))
+        return False
+    obs = collector.env.load_sim_state(sims)
+    collector._carrier.set("observation", torch.from_numpy(obs))  # the observation the next action is chosen on
+    torch.set_rng_state(state["torch_rng"])  # building the collector re-seeded it
+    log.info("resume: the sims continue their episodes (exact resume)")
+    return True
 
 
 def _warn(msg: str, echo: bool = True) -> None:

@@ -40,9 +40,10 @@ class RewardScaler:
         return scaled.to(reward.dtype).reshape(reward.shape)
 
     def state_dict(self) -> dict:
-        # the per-sim returns are not kept: a resumed run starts fresh episodes
-        return {"mean": self.mean, "var": self.var, "count": self.count}
+        # the per-sim discounted returns too: a resume that continues the sims' episodes continues them
+        return {"mean": self.mean, "var": self.var, "count": self.count, "ret": self._ret}
 
     def load_state_dict(self, state: dict) -> None:
         self.mean, self.var, self.count = (torch.as_tensor(state[k], dtype=torch.float64)
                                            for k in ("mean", "var", "count"))
+        self._ret = state.get("ret")

@@ -81,6 +81,22 @@ class BatchedWBCEnv(EnvBase):
     def get_param(self, name: str) -> float:
         return self.sims[0].param(name)
 
+    def sim_state(self) -> dict:
+        """Every sim's state and the running episode statistics (`WBCEnv.sim_state`)."""
+        return {"sims": [s.sim_state() for s in self.sims], "obs": self._obs.copy(), "ret": self._ret.copy(),
+                "len": self._len.copy(), "terms": self._terms.copy(), "seeds": list(self._seeds)}
+
+    def load_sim_state(self, state: dict) -> np.ndarray:
+        """Restore `sim_state`; returns the current observations (what the collector carries into the next step)."""
+        if len(state["sims"]) != len(self.sims):
+            raise ValueError(f"sim state of {len(state['sims'])} sims, this env has {len(self.sims)}")
+        for s, st in zip(self.sims, state["sims"]):
+            s.load_sim_state(st)
+        self._obs[:], self._ret[:], self._len[:], self._terms[:] = state["obs"], state["ret"], state["len"], \
+            state["terms"]
+        self._seeds = list(state["seeds"])
+        return self._obs.copy()
+
     def get_tolerance(self) -> float:
         return self.sims[0].tolerance_m
 

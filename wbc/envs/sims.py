@@ -114,6 +114,23 @@ class SimBatch:
         self.steps[row] = 0
         self._touching[row] = True
 
+    ROW_FIELDS = ("tolerance", "hold_count", "steps", "path_dev", "path_left", "path_left_init", "goal", "_touching")
+
+    def row_state(self, row: int) -> dict:
+        """Sim `row`'s per-step state (robot, hold, path, tolerance), for an exact resume."""
+        st = self.robot_state
+        return {**{f"robot.{f}": getattr(st, f)[row].copy() for f in st.FIELDS},
+                **{k: np.copy(getattr(self, k)[row]) for k in self.ROW_FIELDS},
+                "accumulated_hold": float(self.reward_fn.accumulated_hold[row])}
+
+    def load_row_state(self, row: int, state: dict) -> None:
+        st = self.robot_state
+        for f in st.FIELDS:
+            getattr(st, f)[row] = state[f"robot.{f}"]
+        for k in self.ROW_FIELDS:
+            getattr(self, k)[row] = state[k]
+        self.reward_fn.accumulated_hold[row] = state["accumulated_hold"]
+
     # ------------------------------------------------------------------ arithmetic shared by step and reset
     def path_distances(self, ee_xy: np.ndarray, rows=slice(None)) -> tuple[np.ndarray, np.ndarray]:
         """(d_pd, d_pt) [n] of the EE points [n, 2] to each sim's path (Path.distances, for all sims at once)."""

@@ -181,6 +181,28 @@ class WBCEnv(gym.Env):
         else:
             self.scene_p = cfg.scene_params
 
+    def sim_state(self) -> dict:
+        """Everything the next steps and resets of this sim depend on (its generator, layout, path, start
+        fraction, curriculum-set config, last termination, per-step state): `load_sim_state` on a sim built from
+        the same configuration continues bit for bit. Picklable; for an exact resume of a training."""
+        return {"rng": self.np_random.bit_generator.state, "cfg": self.cfg, "scene": self.scene, "path": self.path,
+                "tolerance_m": self.tolerance_m, "start_fraction": self.start_fraction,
+                "last_termination": self._last_termination, "row": self._batch.row_state(self._row)}
+
+    def load_sim_state(self, state: dict) -> None:
+        self.np_random.bit_generator.state = state["rng"]
+        cfg = state["cfg"]
+        self.cfg, self.scene_p, self.timeout_s = cfg, cfg.scene_params, cfg.timeout_s
+        self.max_steps = int(round(self.timeout_s / self.dt))
+        self.prob_new_layout, self.prob_proceed = cfg.prob_new_layout, cfg.prob_proceed
+        self.start_fraction = state["start_fraction"]
+        self._set_scene(state["scene"])
+        self.path = state["path"]
+        self._last_termination = state["last_termination"]
+        self._batch.load_row_state(self._row, state["row"])
+        self.tolerance_m = state["tolerance_m"]
+        self.robot.mark_moved()
+
     def param(self, name: str) -> float:
         """The current value of a curriculum parameter."""
         return self.tolerance_m if name == "tolerance_m" else self.cfg.param(name)
