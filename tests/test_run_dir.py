@@ -142,11 +142,13 @@ def test_evaluation_refuses_duplicate_tolerances_and_caps_its_workers(tmp_path, 
     assert started == [2]  # one process per job, not 64
 
 
-def test_a_resumed_run_equals_the_uninterrupted_one_bit_for_bit(tmp_path):
-    """One worker process: the checkpoint carries the sims' generators and mid-episode states
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_resumed_run_equals_the_uninterrupted_one_bit_for_bit(tmp_path, workers):
+    """The checkpoint carries the sims' generators and mid-episode states and each worker's torch generator
     (checkpoints/latest.sims.pkl), so stopping at iteration 3 and resuming gives the same metrics (every column but
-    the timers) and the same episodes as running 6 iterations at once."""
-    common = ["env.timeout_s=3.0"]  # episodes of 75 steps: several end on each side of the resume
+    the timers) and the same episodes as running 6 iterations at once, in one process or with two workers."""
+    common = ["env.timeout_s=3.0",  # episodes of 75 steps: several end on each side of the resume
+              f"budget.num_workers={workers}", f"budget.sims_per_worker={4 // workers}"]
     whole, parts = tmp_path / "whole", tmp_path / "parts"
     assert wbc_run(whole, "budget.frames=3072", *common).returncode == 0
     assert wbc_run(parts, "budget.frames=1536", *common).returncode == 0

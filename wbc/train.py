@@ -262,7 +262,7 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals) -> dict:
     curricula.push(push)
     one_process = cfg["budget"]["num_workers"] == 1
     if state is not None and cfg.get("resume"):
-        exact = one_process and _continue_episodes(collector, run_dir, state)
+        exact = _continue_episodes(collector, run_dir, state, one_process)
         if not exact and learner.reward_scaler is not None:
             learner.reward_scaler._ret = None  # fresh episodes: fresh discounted returns
     log.info("training %s: %d frames, %d sims, %d frames per batch, %d epochs x %d minibatches, device %s",
@@ -303,7 +303,7 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals) -> dict:
             runlog.checkpoint({"version": CHECKPOINT_VERSION, **learner.state_dict(), **curricula.state_dict(),
                                "frames": frames, "iteration": iteration, "torch_rng": torch.get_rng_state(),
                                "config": cfg, "wandb_id": runlog.wandb_id},
-                              sims=collector.env.sim_state() if one_process else None)
+                              sims=_sims_state(collector, one_process))
             _report(bar, row, batch.numel())
             if stop.received:
                 raise Interrupted(stop.received, iteration, frames)
@@ -322,15 +322,31 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals) -> dict:
     return row
 
 
-def _continue_episodes(collector, run_dir: Path, state: dict) -> bool:
-    """Exact resume (one process): the sims continue the episodes they were in at the checkpoint, with their
-    generators, and the torch generator is where the checkpoint left it, so the run goes on as if never stopped."""
+def _sims_state(collector, one_process: bool) -> dict:
+    """The sims' state for an exact resume: this process's batch, or every worker's batch and torch generator (the
+    workers are idle between batches: a synchronous collector sends them "continue" at the next iteration)."""
+    if one_process:
+        return {"one": collector.env.sim_state()}
+    return {"workers": collector.map_fn("env.sim_state"), "worker_rng": collector.map_fn("env.torch_rng_state")}
+
+
+def _continue_episodes(collector, run_dir: Path, state: dict, one_process: bool) -> bool:
+    """Exact resume: the sims continue the episodes they were in at the checkpoint, with their generators, and the
+    torch generators (this process's; each worker's, which samples its actions) are where the checkpoint left
+    them, so the run goes on as if never stopped."""
     sims = load_sim_state(run_dir, int(state["iteration"]))
-    if sims is None:
-        log.info("resume: no sim state for iteration %d; every sim starts a fresh episode", int(state["iteration"]))
+    if sims is None or ("one" in sims) != one_process or \
+            (not one_process and len(sims["workers"]) != len(collector.map_fn("env.torch_rng_state"))):
+        log.info("resume: no sim state for iteration %d and this layout; every sim starts a fresh episode",
+                 int(state["iteration"]))
         return False
-    obs = collector.env.load_sim_state(sims)
-    collector._carrier.set("observation", torch.from_numpy(obs))  # the observation the next action is chosen on
+    if one_process:
+        obs = collector.env.load_sim_state(sims["one"])
+        collector._carrier.set("observation", torch.from_numpy(obs))  # the observation the next action is chosen on
+    else:
+        obs = collector.map_fn("env.load_sim_state", [(w,) for w in sims["workers"]])
+        collector.map_fn("_carrier.set", [("observation", torch.from_numpy(o)) for o in obs])
+        collector.map_fn("env.set_torch_rng_state", [(r,) for r in sims["worker_rng"]])
     torch.set_rng_state(state["torch_rng"])  # building the collector re-seeded it
     log.info("resume: the sims continue their episodes (exact resume)")
     return True

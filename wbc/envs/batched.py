@@ -97,6 +97,15 @@ class BatchedWBCEnv(EnvBase):
         self._seeds = list(state["seeds"])
         return self._obs.copy()
 
+    @staticmethod
+    def torch_rng_state() -> torch.Tensor:
+        """The torch generator of the process this env lives in (a collector worker samples its actions from it)."""
+        return torch.get_rng_state()
+
+    @staticmethod
+    def set_torch_rng_state(state: torch.Tensor) -> None:
+        torch.set_rng_state(state)
+
     def get_tolerance(self) -> float:
         return self.sims[0].tolerance_m
 
