@@ -46,7 +46,7 @@ def sabotage(kind: str) -> None:
     """Patch one piece of the pipeline in this process (the collector runs here: budget.num_workers=1)."""
     import torch
 
-    import wbc.train
+    import wbc.agent.learner
     from wbc.envs.batched import BatchedWBCEnv
 
     if kind == "shuffle_actions":
@@ -59,7 +59,7 @@ def sabotage(kind: str) -> None:
 
         BatchedWBCEnv._step = shuffled
     elif kind == "zero_advantages":
-        make_loss = wbc.train.make_loss
+        make_loss = wbc.agent.learner.make_loss
 
         def zeroing(ac, agent):
             loss, gae = make_loss(ac, agent)
@@ -71,7 +71,7 @@ def sabotage(kind: str) -> None:
 
             return loss, gae_then_zero
 
-        wbc.train.make_loss = zeroing
+        wbc.agent.learner.make_loss = zeroing
 
 
 def success_share(episodes_csv: Path, fraction: float) -> tuple[float, float, int]:
