@@ -168,7 +168,7 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
         except ValueError as e:
             _fail(f"curriculum.terms.{name}: {e}")
     try:
-        result = train(plain, run_dir)
+        result = train(plain, run_dir, sims)  # the typed config built and checked above, passed down
     except (CheckpointError, RunDirLocked) as e:  # unusable checkpoint, a failed save (full disk), a locked dir
         _fail(str(e))
     except Interrupted as e:  # SIGTERM / SIGINT: the last whole iteration is checkpointed

@@ -194,9 +194,11 @@ def _log_handler(run_dir: Path) -> logging.Handler | None:
     return handler
 
 
-def train(cfg: dict, run_dir: Path) -> dict:
-    """Run (or resume) one training run; returns the last iteration's metrics. The run directory is locked for the
-    whole run (a second process on it raises RunDirLocked); SIGTERM / SIGINT raise Interrupted after a checkpoint."""
+def train(cfg: dict, run_dir: Path, sim_cfg: WBCEnvCfg | None = None) -> dict:
+    """Run (or resume) one training run; returns the last iteration's metrics. `sim_cfg`: the sims' typed config as
+    the caller built and checked it from `cfg` (wbc.run does; built here if not given). The run directory is locked
+    for the whole run (a second process on it raises RunDirLocked); SIGTERM / SIGINT raise Interrupted after a
+    checkpoint."""
     run_dir = Path(run_dir)
     (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
     with RunLock(run_dir) as lock:
@@ -213,7 +215,7 @@ def train(cfg: dict, run_dir: Path) -> dict:
             if lock.stale:
                 log.warning("%s was left locked by a run that is gone (%s); taking it over", run_dir, lock.stale)
             with _StopSignals() as stop:
-                return _train(cfg, run_dir, stop)
+                return _train(cfg, run_dir, stop, sim_cfg or env_cfg(cfg))
         finally:
             if handler is not None:
                 wbc_log.removeHandler(handler)
@@ -222,14 +224,13 @@ def train(cfg: dict, run_dir: Path) -> dict:
             iter_log.propagate = True
 
 
-def _train(cfg: dict, run_dir: Path, stop: _StopSignals) -> dict:
+def _train(cfg: dict, run_dir: Path, stop: _StopSignals, sim_cfg: WBCEnvCfg) -> dict:
     sizes = Sizes.of(cfg)
     device = pick_device(cfg["device"])
     collect_threads = cfg.get("torch_threads", 1)
     learn_threads = cfg["budget"].get("learner_threads") or collect_threads  # a synchronous update has the machine
     torch.set_num_threads(collect_threads)
     torch.manual_seed(cfg["seed"])
-    sim_cfg = env_cfg(cfg)
     probe = make_batched_env(cfg["env"]["id"], 1, sim_cfg)
     term_names = list(probe.term_names)
     learner = PPOLearner(cfg["agent"], probe.sims[0], sizes, device)
