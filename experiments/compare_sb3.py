@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from runio import frame_windows, read_rows
 
 ROOT = Path("outputs/compare_sb3_gap")
 SB3_CHECKPOINT_FRAMES = 100_000  # SB3 model + normalisation statistics saved this often (resume point)
@@ -174,8 +175,7 @@ def run_sb3(run_dir: Path, env: str, reward: str, tolerance_m: float, frames: in
 def _truncate_csv(path: Path, frame: int) -> None:
     if not path.is_file():
         return
-    with open(path) as f:
-        rows = list(csv.DictReader(f))
+    rows = read_rows(path)
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=["frame", "success", "return", "length", "wall_s"])
         w.writeheader()
@@ -183,10 +183,7 @@ def _truncate_csv(path: Path, frame: int) -> None:
 
 
 def _last_wall(path: Path) -> float:
-    if not path.is_file():
-        return 0.0
-    with open(path) as f:
-        rows = list(csv.DictReader(f))
+    rows = read_rows(path)
     return float(rows[-1]["wall_s"]) if rows else 0.0
 
 
@@ -202,18 +199,16 @@ def run_wbc(run_dir: Path, env: str, reward: str, tolerance_m: float, frames: in
 
 # ------------------------------------------------------------------------------------------------ report
 def read_episodes(run_dir: Path) -> list[dict]:
-    with open(run_dir / "episodes.csv") as f:
-        return [{"frame": int(r["frame"]), "success": int(r["success"]), "return": float(r["return"])}
-                for r in csv.DictReader(f)]
+    return [{"frame": int(r["frame"]), "success": int(r["success"]), "return": float(r["return"])}
+            for r in read_rows(run_dir / "episodes.csv")]
 
 
 def windows(rows: list[dict], window: int, frames_budget: int) -> dict:
     """Success rate and mean return of the episodes that ended in each window of `window` frames."""
-    edges = list(range(window, frames_budget + window, window))
     out = {"frames": [], "success_rate": [], "return": [], "episodes": []}
-    for hi in edges:
-        ep = [r for r in rows if hi - window < r["frame"] <= hi]
-        if not ep and hi > max((r["frame"] for r in rows), default=0):
+    last = max((r["frame"] for r in rows), default=0)
+    for _, hi, ep in frame_windows(rows, window, end=frames_budget):
+        if not ep and hi > last:
             break
         out["frames"].append(hi)
         out["episodes"].append(len(ep))
@@ -236,15 +231,12 @@ def run_fps(learner: str, run_dir: Path) -> float | None:
     if learner == "wbc":
         from wbc.runlog import iteration_seconds
 
-        path = run_dir / "metrics.csv"
-        if not path.is_file():
+        rows = read_rows(run_dir / "metrics.csv")
+        if not rows:
             return None
-        with open(path) as f:
-            rows = list(csv.DictReader(f))
         secs = sum(iteration_seconds(r) for r in rows)
         return int(rows[-1]["frames"]) / secs if secs else None
-    with open(run_dir / "episodes.csv") as f:
-        rows = list(csv.DictReader(f))
+    rows = read_rows(run_dir / "episodes.csv")
     return int(rows[-1]["frame"]) / float(rows[-1]["wall_s"]) if rows and float(rows[-1]["wall_s"]) > 0 else None
 
 

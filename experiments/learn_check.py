@@ -13,12 +13,13 @@ line printed is JSON: {"first", "last", "random", "frames", "seconds", "episodes
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from runio import read_rows
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 FIRST_LAST_FRACTION = 0.1
@@ -75,8 +76,7 @@ def sabotage(kind: str) -> None:
 
 
 def success_share(episodes_csv: Path, fraction: float) -> tuple[float, float, int]:
-    with open(episodes_csv) as f:
-        ok = [int(r["success"]) for r in csv.DictReader(f)]
+    ok = [int(r["success"]) for r in read_rows(episodes_csv)]
     k = max(1, int(len(ok) * fraction))
     return sum(ok[:k]) / k, sum(ok[-k:]) / k, len(ok)
 

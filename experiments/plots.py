@@ -15,7 +15,6 @@ A directory counts as a run if it has metrics.csv; otherwise its sub-directories
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 from pathlib import Path
 
@@ -24,6 +23,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import yaml  # noqa: E402
+from runio import frame_windows, read_rows  # noqa: E402
 
 from wbc.paper import PAPER, PAPER_FIG6  # noqa: E402
 
@@ -40,9 +40,7 @@ def find_runs(paths: list[Path]) -> list[Path]:
     return runs
 
 
-def _read(path: Path) -> list[dict]:
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+_read = read_rows
 
 
 def _label(run: Path) -> tuple[str, str]:
@@ -119,20 +117,15 @@ def diagnostics(runs: list[Path], out: Path, name: str, window: int = 500_000) -
     colours = {"success": "tab:green", "collision": "tab:red", "joint_limit": "tab:purple", "timeout": "tab:grey"}
     for ax, run in zip(axes[1:], runs):
         reward, seed = _label(run)
-        eps = _read(run / "episodes.csv") if (run / "episodes.csv").is_file() else []
-        eps = [e for e in eps if e.get("termination")]
+        eps = [e for e in _read(run / "episodes.csv") if e.get("termination")]
         if not eps:
             ax.set_title(f"{reward} {seed}: no episodes.csv with terminations")
             continue
-        last = max(int(float(e["frame"])) for e in eps)
-        edges = list(range(0, last + window, window))
+        bins = list(frame_windows(eps, window))
         kinds = sorted({e["termination"] for e in eps}, key=lambda k: list(colours).index(k) if k in colours else 9)
-        counts = {k: [0] * (len(edges) - 1) for k in kinds}
-        for e in eps:
-            i = min(int(float(e["frame"])) // window, len(edges) - 2)
-            counts[e["termination"]][i] += 1
-        totals = [sum(counts[k][i] for k in kinds) or 1 for i in range(len(edges) - 1)]
-        mids = [(a + b) / 2 for a, b in zip(edges[:-1], edges[1:])]
+        counts = {k: [sum(e["termination"] == k for e in part) for _, _, part in bins] for k in kinds}
+        totals = [len(part) or 1 for _, _, part in bins]
+        mids = [lo + window / 2 for lo, _, _ in bins]
         bottom = [0.0] * len(mids)
         for k in kinds:
             frac = [c / t for c, t in zip(counts[k], totals)]

@@ -13,13 +13,13 @@ episodes ending in a collision and in a success.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 from pathlib import Path
 
 import yaml
 
+from runio import read_rows
 from wbc.runlog import ITERATION_TIME_COLUMNS
 
 TERMINATIONS = ("success", "collision", "joint_limit", "timeout")
@@ -43,7 +43,7 @@ def _weighted(rows: list[dict], key: str) -> float | None:
 
 
 def summarize(run_dir: Path) -> dict:
-    rows = list(csv.DictReader(open(run_dir / "metrics.csv")))
+    rows = read_rows(run_dir / "metrics.csv")
     if not rows:
         raise ValueError(f"{run_dir}: metrics.csv has no rows")
     ov_path = run_dir / ".hydra" / "overrides.yaml"
@@ -74,7 +74,7 @@ def summarize(run_dir: Path) -> dict:
 
 def curves(run_dir: Path, window: int = 20) -> dict[str, list[float]]:
     """Episode-weighted means over consecutive `window`-iteration blocks, at each block's last frame count."""
-    rows = list(csv.DictReader(open(run_dir / "metrics.csv")))
+    rows = read_rows(run_dir / "metrics.csv")
     out: dict[str, list[float]] = {"frames": [], "path_progress": [], "collision": [], "success": []}
     for i in range(0, len(rows), window):
         block = rows[i:i + window]

@@ -44,6 +44,7 @@ from pathlib import Path
 
 import yaml
 from omegaconf import OmegaConf
+from runio import frame_windows, read_rows
 
 from wbc.paper import PAPER, PAPER_BUDGET
 from wbc.runlog import iteration_seconds, paused_seconds
@@ -90,11 +91,7 @@ def _stretches(its: list[dict], segs: list[dict]) -> list[tuple[dict | None, lis
     return out
 
 
-def _read_csv(path: Path) -> list[dict]:
-    if not path.is_file():
-        return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+_read_csv = read_rows
 
 
 def _wall_hours(run: Path) -> tuple[float, float] | None:
@@ -233,8 +230,7 @@ def build(kind: str, sweep: Path, method_label: str | None = None) -> tuple[str,
 def _runs_with(sweep: Path, name: str) -> Iterator[tuple[Path, list[dict], list[dict]]]:
     """Each run directory under `sweep` (sorted) that has `name` and metrics.csv: (dir, name's rows, metrics rows)."""
     for d in sorted(p for p in sweep.iterdir() if (p / name).is_file() and (p / "metrics.csv").is_file()):
-        with open(d / name, newline="") as f, open(d / "metrics.csv", newline="") as g:
-            yield d, list(csv.DictReader(f)), list(csv.DictReader(g))
+        yield d, read_rows(d / name), read_rows(d / "metrics.csv")
 
 
 def segments_table(sweep: Path) -> tuple[str, list[dict]]:
@@ -286,16 +282,12 @@ def windows_table(sweep: Path, step: float) -> tuple[str, list[dict]]:
         if not its:
             continue
         top = max(int(r["frames"]) for r in its)
-        lo = 0.0
-        while lo < top:
-            hi = lo + step
-            if top - hi < 0.1 * step:  # a short tail (a run stopped just past a boundary) joins the last window
-                hi = top + 1
-            e = [r for r in eps if lo <= int(r["frame"]) < hi]
-            m = [r for r in its if lo < int(r["frames"]) <= hi]
+        # a short tail (a run stopped just past a boundary) joins the last window
+        for (lo, hi, e), (_, _, m) in zip(frame_windows(eps, step, end=top, join_tail=0.1),
+                                          frame_windows(its, step, key="frames", end=top, join_tail=0.1)):
             ends = Counter(r["termination"] for r in e)
             adr = [float(r["adr/success_rate"]) for r in m if r.get("adr/success_rate") not in (None, "", "nan")]
-            rows.append({"run": d.name, "frames_from": int(lo), "frames_to": int(min(hi, top)), "episodes": len(e),
+            rows.append({"run": d.name, "frames_from": lo, "frames_to": hi, "episodes": len(e),
                          "successes": sum(int(r["success"]) for r in e),
                          "mean_length": _mean([int(r["length"]) for r in e]),
                          "mean_return": _mean([float(r["return"]) for r in e]),
@@ -303,7 +295,6 @@ def windows_table(sweep: Path, step: float) -> tuple[str, list[dict]]:
                          "max_adr_success_rate": max(adr) if adr else None,
                          "tolerance_end": float(m[-1]["adr/tolerance"]) if m and m[-1].get("adr/tolerance") else None,
                          **{f"ended_{k}": n for k, n in sorted(ends.items())}})
-            lo = hi
     keys = sorted({k for r in rows for k in r if k.startswith("ended_")})
     for r in rows:  # same columns in every row, for the CSV
         for k in keys:

@@ -152,7 +152,7 @@ def test_windows_table_counts_episodes_per_window(tmp_path):
     (d / "episodes.csv").write_text(
         "frame,sim,return,length,success,termination,tolerance\n"
         "100,0,-20,30,0,joint_limit,0.5\n900,1,-10,50,0,collision,0.5\n999,2,4,70,1,success,0.5\n"  # window 0-1000
-        "1000,0,-30,3000,0,timeout,0.5\n"  # ends exactly at the boundary: the second window
+        "1000,0,-30,3000,0,timeout,0.5\n"  # the 1,000th frame: the window (0, 1000] (experiments/runio.py)
         "2040,1,6,90,1,success,0.45\n")  # past 2,000 but within the 10 % tail: the second window too
     (d / "metrics.csv").write_text(
         "iteration,frames,adr/tolerance,adr/success_rate,train/entropy\n"
@@ -160,18 +160,18 @@ def test_windows_table_counts_episodes_per_window(tmp_path):
     (tmp_path / "sweep" / "no-episodes").mkdir()  # skipped
     md, rows = tables.windows_table(tmp_path / "sweep", 1000)
     assert [(r["frames_from"], r["frames_to"], r["episodes"], r["successes"]) for r in rows] == [
-        (0, 1000, 3, 1), (1000, 2048, 2, 1)]
+        (0, 1000, 4, 1), (1000, 2048, 1, 1)]
     first, second = rows
-    assert first["mean_length"] == pytest.approx(50) and first["mean_return"] == pytest.approx(-26 / 3)
+    assert first["mean_length"] == pytest.approx(787.5) and first["mean_return"] == pytest.approx(-14)
     assert first["mean_entropy"] == pytest.approx(3.0)  # iteration 1 only: frames 512 (1,024 is the next window's)
     assert first["max_adr_success_rate"] is None  # no ADR decision logged in that window
     assert second["mean_entropy"] == pytest.approx(7 / 6) and second["max_adr_success_rate"] == 0.75
     assert second["tolerance_end"] == 0.45
-    assert (first["ended_joint_limit"], first["ended_timeout"], second["ended_timeout"]) == (1, 0, 1)
+    assert (first["ended_joint_limit"], first["ended_timeout"], second["ended_timeout"]) == (1, 1, 0)
     assert "per 1,000 frames" in md and "--step 1000`" in md
-    assert ("| baseline-s0 | 0-1,000 | 3 | 1 | 50 | -8.7 | 3.00 | - | 0.500 | 1 collision, 1 joint limit, 1 success |"
-            in md)
-    assert "| baseline-s0 | 1,000-2,048 | 2 | 1 | 1,545 | -12.0 | 1.17 | 0.75 | 0.450 | 1 success, 1 timeout |" in md
+    assert ("| baseline-s0 | 0-1,000 | 4 | 1 | 788 | -14.0 | 3.00 | - | 0.500 | 1 collision, 1 joint limit, 1 success, "
+            "1 timeout |" in md)
+    assert "| baseline-s0 | 1,000-2,048 | 1 | 1 | 90 | 6.0 | 1.17 | 0.75 | 0.450 | 1 success |" in md
     md_m, _ = tables.windows_table(tmp_path / "sweep", 3e6)
     assert "per 3M frames" in md_m and "--step 3e6`" in md_m and "| baseline-s0 | 0-0M |" in md_m
 
@@ -228,3 +228,15 @@ def test_resumes_table_compares_the_endings_around_a_resume_with_the_other_bound
     # boundaries 1,000 ... 9,000 less those within 2,000 frames of either resume (1,000, 2,000; 3,000-5,000)
     assert r["other_boundaries"] == 4 and r["others_median_tv"] == 0.0 and r["share_of_others_at_least"] == 0.0
     assert "| baseline-s0 | 4,000 | 4: 4 timeout | 4: 4 collision | 1.00 | 0.00 (of 4) | 0% |" in md
+
+
+def test_frame_windows_one_binning_for_every_table():
+    import runio
+
+    rows = [{"frame": f} for f in ("1", "1000", "1001", "2500", "")]
+    assert [(lo, hi, [r["frame"] for r in p]) for lo, hi, p in runio.frame_windows(rows, 1000)] == [
+        (0, 1000, ["1", "1000"]), (1000, 2000, ["1001"]), (2000, 2500, ["2500"])]
+    # a tail under join_tail of a window joins the window before; `end` extends past the rows
+    assert [(lo, hi) for lo, hi, _ in runio.frame_windows(rows, 1000, end=2050, join_tail=0.1)] == [(0, 1000),
+                                                                                                   (1000, 2050)]
+    assert runio.read_rows(Path("/nonexistent/metrics.csv")) == []

@@ -1,0 +1,39 @@
+"""Reading run directories for experiments/: one CSV reader and one binning of rows into windows of frames.
+
+    rows = read_rows(run / "episodes.csv")                 # [] if the file is missing
+    for lo, hi, part in frame_windows(rows, 250_000):      # episodes with lo < frame <= hi
+        ...
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Iterator
+
+
+def read_rows(path: Path) -> list[dict]:
+    """The rows of a CSV file as dicts of strings; [] when the file does not exist."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def frame_windows(rows: list[dict], width: float, key: str = "frame", end: float | None = None,
+                  join_tail: float = 0.0) -> Iterator[tuple[int, int, list[dict]]]:
+    """(lo, hi, rows with lo < row[key] <= hi) for consecutive windows of `width` frames from 0 up to `end` (default:
+    the largest key). An episode that ended at frame f counts in the window whose end is the first >= f; an
+    iteration row (key "frames") in the window its batch completed in. `join_tail`: a last window shorter than this
+    fraction of `width` joins the one before (a run stopped just past a boundary)."""
+    values = [float(r[key]) for r in rows if r.get(key) not in (None, "")]
+    top = end if end is not None else max(values, default=0.0)
+    lo = 0.0
+    while lo < top:
+        hi = lo + width
+        if top - hi < join_tail * width:  # what would be left is short (or nothing): this window runs to the end
+            hi = top
+        hi = min(hi, top)
+        yield int(lo), int(hi), [r for r in rows if r.get(key) not in (None, "") and lo < float(r[key]) <= hi]
+        lo = hi
