@@ -3,8 +3,7 @@
 import pytest
 
 from wbc.curriculum.adr import LevelCurriculum, LinearSchedule, ToleranceADR, build_curricula
-from wbc.curriculum.starts import StartCurriculum
-from wbc.train import _update_curricula
+from wbc.curriculum.curricula import Curricula
 
 
 def rate(n_sims, r):
@@ -57,17 +56,35 @@ def test_state_round_trips():
     assert s2.value == s.value == pytest.approx(1.5)
 
 
+def _term(param, start, end, **kw):
+    return dict(param=param, kind="levels", start=start, end=end, steps=1, advance_at=0.63, retreat_at=0.1,
+                window=1, update_every=1, after=None, begin_frames=0, span_frames=1, **kw)
+
+
 def test_gates_the_adr_waits_for_its_term_and_terms_for_theirs():
     n = 2
-    spawn = LevelCurriculum("spawn", "scene.spawn_range_x_m", 2.0, 3.0, steps=1, num_sims=n, window=1)
-    follower = LevelCurriculum("f", "scene.min_clearance_m", 1.5, 1.25, steps=1, num_sims=n, window=1, after="spawn")
-    adr = ToleranceADR(num_sims=n, window=1, after="spawn")
-    starts = StartCurriculum(0.5, 0.63, 0.1, 1, n, enabled=False)
-    _update_curricula(adr, starts, [spawn, follower], rate(n, 1.0), frames=0)
+    adr = dict(tolerance_start_m=0.5, tolerance_end_m=0.05, steps=25, shrink_at=0.63, grow_at=0.10, window=1,
+               enabled=True, update_every=1, after="spawn")
+    start = dict(enabled=False, step=0.5, advance_at=0.63, retreat_at=0.1, window=1)
+    terms = {"spawn": _term("scene.spawn_range_x_m", 2.0, 3.0),
+             "follower": {**_term("scene.min_clearance_m", 1.5, 1.25), "after": "spawn"}}
+    cur = Curricula({"adr": adr, "start": start, "curriculum": {"terms": terms}}, n)
+    spawn, follower = cur.terms
+    cur.update(rate(n, 1.0), frames=0)
     # the spawn term advanced to its end; the gated ones did not see this iteration's outcomes
-    assert spawn.value == 3.0 and follower.value == 1.5 and adr.tolerance == 0.5 and follower.success_rate is None
-    _update_curricula(adr, starts, [spawn, follower], rate(n, 1.0), frames=0)
-    assert follower.value == 1.25 and adr.tolerance == pytest.approx(0.482)
+    assert spawn.value == 3.0 and follower.value == 1.5 and cur.adr.tolerance == 0.5
+    assert follower.success_rate is None
+    cur.update(rate(n, 1.0), frames=0)
+    assert follower.value == 1.25 and cur.adr.tolerance == pytest.approx(0.482)
+    row = cur.row()
+    assert row["curriculum/spawn"] == 3.0 and row["adr/tolerance"] == pytest.approx(0.482)
+    pushed = []
+    cur.push(lambda method, *args: pushed.append((method, *args)))
+    assert pushed == [("set_tolerance", pytest.approx(0.482)), ("set_param", "scene.spawn_range_x_m", 3.0),
+                      ("set_param", "scene.min_clearance_m", 1.25)]
+    again = Curricula({"adr": adr, "start": start, "curriculum": {"terms": terms}}, n)
+    again.load_state_dict(cur.state_dict())
+    assert again.row() == cur.row()
 
 
 def test_build_from_config_terms():
