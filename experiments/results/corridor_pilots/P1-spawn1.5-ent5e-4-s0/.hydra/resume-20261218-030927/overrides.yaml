@@ -1,0 +1,1 @@
+- resume=experiments/results/corridor_pilots/P1-spawn1.5-ent5e-4-s0
