@@ -1,5 +1,5 @@
-"""The package's layers only look down: no import cycle among `wbc/` modules, function-local imports included
-(imports under `if TYPE_CHECKING:` never run and do not count)."""
+"""The package's layers only look down: no import cycle among `wbc/` modules, function-local imports and imports for
+type checkers included."""
 
 import ast
 from pathlib import Path
@@ -17,17 +17,9 @@ def _modules() -> dict[str, Path]:
     return out
 
 
-def _runtime_imports(tree: ast.AST):
-    """Import nodes anywhere in the module except inside `if TYPE_CHECKING:` blocks."""
-    stack = [tree]
-    while stack:
-        node = stack.pop()
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-            stack.extend(node.orelse)
-            continue
-        if isinstance(node, (ast.Import, ast.ImportFrom)):
-            yield node
-        stack.extend(ast.iter_child_nodes(node))
+def _imports(tree: ast.AST):
+    """Import nodes anywhere in the module: top level, in functions, under `if TYPE_CHECKING:`."""
+    return (node for node in ast.walk(tree) if isinstance(node, (ast.Import, ast.ImportFrom)))
 
 
 def import_graph() -> dict[str, set[str]]:
@@ -43,7 +35,7 @@ def import_graph() -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {m: set() for m in mods}
     for m, p in mods.items():
         package = m if p.name == "__init__.py" else m.rsplit(".", 1)[0]
-        for node in _runtime_imports(ast.parse(p.read_text())):
+        for node in _imports(ast.parse(p.read_text())):
             if isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
             else:

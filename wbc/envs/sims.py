@@ -14,7 +14,6 @@ conservative broad phase (`Kinematics.may_touch`) says a contact is possible.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,8 +23,6 @@ from wbc.rewards.terms import StepContext
 from wbc.sim.lidar import cast_rays
 from wbc.sim.robot import RobotState, wrap
 
-if TYPE_CHECKING:
-    from wbc.envs.wbc_env import WBCEnv
 
 TERMINATIONS = ("success", "collision", "joint_limit", "timeout")
 NO_TERMINATION, SUCCESS, COLLISION, JOINT_LIMIT, TIMEOUT = 0, 1, 2, 3, 4  # codes: 1 + index in TERMINATIONS
@@ -59,7 +56,7 @@ class _PaddedRows:
 class SimBatch:
     """The per-step state of `sims` (all built with the same configuration) and their step, as arrays."""
 
-    def __init__(self, sims: list["WBCEnv"]) -> None:
+    def __init__(self, sims: list) -> None:  # of wbc.envs.wbc_env.WBCEnv (which builds its own batch of one)
         if not sims:
             raise ValueError("SimBatch: no sims")
         first = sims[0]
