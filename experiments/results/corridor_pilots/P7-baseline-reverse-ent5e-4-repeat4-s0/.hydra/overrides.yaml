@@ -1,0 +1,16 @@
+- agent=ppo_fast
+- env=corridor
+- reward=baseline
+- adr=tolerance
+- adr.update_every=16
+- start=reverse
+- budget=compare
+- budget.frames=20000000
+- agent.entropy_coef=5e-4
+- env.action_repeat=4
+- seed=0
+- progress=false
+- logger=csv
+- budget.learner_threads=1
+- evaluation.workers=1
+- resume=auto
