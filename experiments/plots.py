@@ -40,9 +40,6 @@ def find_runs(paths: list[Path]) -> list[Path]:
     return runs
 
 
-_read = read_rows
-
-
 def _label(run: Path) -> tuple[str, str]:
     cfg_path = run / ".hydra" / "config.yaml"
     if cfg_path.is_file():
@@ -74,7 +71,7 @@ def fig6(runs: list[Path], out: Path, name: str, paper_marks: bool = False) -> l
     fig, ax = plt.subplots(figsize=(6, 4))
     for run in runs:
         reward, seed = _label(run)
-        rows = _read(run / "metrics.csv")
+        rows = read_rows(run / "metrics.csv")
         ax.plot([float(r["frames"]) for r in rows], [float(r["adr/tolerance"]) for r in rows],
                 color=COLOURS.get(reward), label=f"{reward} {seed}", alpha=0.8)
     if paper_marks:  # the paper's milestones, from its text (Corridor-env, 60M frames): beside, not the same task
@@ -88,11 +85,11 @@ def fig6(runs: list[Path], out: Path, name: str, paper_marks: bool = False) -> l
     for run in runs:
         reward, seed = _label(run)
         if (run / "episodes.csv").is_file():
-            rows = _read(run / "episodes.csv")
+            rows = read_rows(run / "episodes.csv")
             x = [float(r["frame"]) for r in rows]
             y = running_mean([float(r["return"]) for r in rows])
         else:
-            rows = [r for r in _read(run / "metrics.csv") if r.get("train/episode_return")]
+            rows = [r for r in read_rows(run / "metrics.csv") if r.get("train/episode_return")]
             x = [float(r["frames"]) for r in rows]
             y = running_mean([float(r["train/episode_return"]) for r in rows])
         ax.plot(x, y, color=COLOURS.get(reward), label=f"{reward} {seed}", alpha=0.8)
@@ -108,7 +105,7 @@ def diagnostics(runs: list[Path], out: Path, name: str, window: int = 500_000) -
     ax = axes[0]
     for run in runs:
         reward, seed = _label(run)
-        rows = [r for r in _read(run / "metrics.csv") if r.get("train/entropy")]
+        rows = [r for r in read_rows(run / "metrics.csv") if r.get("train/entropy")]
         ax.plot([float(r["frames"]) for r in rows], [float(r["train/entropy"]) for r in rows],
                 color=COLOURS.get(reward), label=f"{reward} {seed}", lw=0.8)
     ax.set_ylabel("policy entropy (nats)")
@@ -117,7 +114,7 @@ def diagnostics(runs: list[Path], out: Path, name: str, window: int = 500_000) -
     colours = {"success": "tab:green", "collision": "tab:red", "joint_limit": "tab:purple", "timeout": "tab:grey"}
     for ax, run in zip(axes[1:], runs):
         reward, seed = _label(run)
-        eps = [e for e in _read(run / "episodes.csv") if e.get("termination")]
+        eps = [e for e in read_rows(run / "episodes.csv") if e.get("termination")]
         if not eps:
             ax.set_title(f"{reward} {seed}: no episodes.csv with terminations")
             continue

@@ -91,15 +91,12 @@ def _stretches(its: list[dict], segs: list[dict]) -> list[tuple[dict | None, lis
     return out
 
 
-_read_csv = read_rows
-
-
 def _wall_hours(run: Path) -> tuple[float, float] | None:
     """(training hours, paused hours) of a run: the sum of its iterations' collect + learn + logging seconds
     (evaluation excluded) less the time it was stopped inside iterations, found per stretch of segments.csv."""
     try:
-        its = [r for r in _read_csv(run / "metrics.csv") if r.get("time/collect_s")]
-        secs = [[iteration_seconds(r) for r in part] for _, part in _stretches(its, _read_csv(run / "segments.csv"))]
+        its = [r for r in read_rows(run / "metrics.csv") if r.get("time/collect_s")]
+        secs = [[iteration_seconds(r) for r in part] for _, part in _stretches(its, read_rows(run / "segments.csv"))]
     except (KeyError, ValueError):
         return None
     if not secs:
@@ -344,8 +341,8 @@ def resumes_table(sweep: Path, span: float) -> tuple[str, list[dict]]:
     2 x span to a resume excluded): does continuing a run shift what its policy does more than training on does?"""
     rows = []
     for d in sorted(p for p in sweep.iterdir() if (p / "segments.csv").is_file()):
-        segs = _read_csv(d / "segments.csv")
-        eps = [(int(r["frame"]), r["termination"]) for r in _read_csv(d / "episodes.csv")]
+        segs = read_rows(d / "segments.csv")
+        eps = [(int(r["frame"]), r["termination"]) for r in read_rows(d / "episodes.csv")]
         if not eps:
             continue
         top = max(f for f, _ in eps)

@@ -263,7 +263,7 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals, sim_cfg: WBCEnvCfg) -> 
     curricula.push(push)
     one_process = cfg["budget"]["num_workers"] == 1
     if state is not None and cfg.get("resume"):
-        exact = _continue_episodes(collector, run_dir, state, one_process)
+        exact = _continue_episodes(collector, run_dir, state, cfg["budget"]["num_workers"])
         if not exact and learner.reward_scaler is not None:
             learner.reward_scaler._ret = None  # fresh episodes: fresh discounted returns
     log.info("training %s: %d frames, %d sims, %d frames per batch, %d epochs x %d minibatches, device %s",
@@ -331,13 +331,13 @@ def _sims_state(collector, one_process: bool) -> dict:
     return {"workers": collector.map_fn("env.sim_state"), "worker_rng": collector.map_fn("env.torch_rng_state")}
 
 
-def _continue_episodes(collector, run_dir: Path, state: dict, one_process: bool) -> bool:
+def _continue_episodes(collector, run_dir: Path, state: dict, num_workers: int) -> bool:
     """Exact resume: the sims continue the episodes they were in at the checkpoint, with their generators, and the
     torch generators (this process's; each worker's, which samples its actions) are where the checkpoint left
     them, so the run goes on as if never stopped."""
     sims = load_sim_state(run_dir, int(state["iteration"]))
-    if sims is None or ("one" in sims) != one_process or \
-            (not one_process and len(sims["workers"]) != len(collector.map_fn("env.torch_rng_state"))):
+    one_process = num_workers == 1
+    if sims is None or ("one" in sims) != one_process or (not one_process and len(sims["workers"]) != num_workers):
         log.info("resume: no sim state for iteration %d and this layout; every sim starts a fresh episode",
                  int(state["iteration"]))
         return False
