@@ -138,3 +138,53 @@ def test_contact_broad_phase_never_misses_a_contact(scene):
     world.close()
     assert contacts >= 100  # the sample holds many contacts (scene and rack)
     assert pruned >= 0.2 * free
+
+
+def test_compiled_broad_phase_equals_the_array_version():
+    """`_obb_aabb_any` (compiled, early exit) answers exactly `_obb_aabb_overlap(...).any()` (the numpy oracle below) on
+    random robot states among a Corridor-env layout's boxes, padding rows included, for several margins."""
+    from wbc.envs.sims import FAR_M
+    from wbc.sim import scenes
+    from wbc.sim.robot import _obb_aabb_any
+
+    rng = np.random.default_rng(11)
+    world = World()
+    robot = Robot(world, RobotParams())
+    layout = scenes.corridor(rng, scenes.CorridorParams())
+    boxes = np.array([(*b.lo, *b.hi) for b in layout.boxes])
+    pad = np.array([[FAR_M, FAR_M, FAR_M, FAR_M + 1, FAR_M + 1, FAR_M + 1]] * 3)
+    n = 400
+    x0, x1, y0, y1 = layout.grid_bounds
+    pose = np.stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n), rng.uniform(-math.pi, math.pi, n)], axis=1)
+    q = np.stack([rng.uniform(-2.89, 2.89, n), rng.uniform(-2.7, -0.07, n)], axis=1)
+    all_boxes = np.broadcast_to(np.concatenate([boxes, pad]), (n, len(boxes) + 3, 6)).copy()
+    kin = robot.kin
+    centre, c, s = kin._piece_obbs(*kin._piece_frames(pose, q))
+    for margin in (0.0, 0.02, 0.3):
+        want = _obb_aabb_overlap(centre, c, s, kin._piece_h, kin._piece_z, all_boxes, margin).any(axis=(1, 2))
+        got = np.empty(n, dtype=np.bool_)
+        _obb_aabb_any(centre, c, s, kin._piece_h, kin._piece_z, all_boxes, margin, got)
+        np.testing.assert_array_equal(got, want)
+        assert 0 < want.sum() < n  # both answers occur
+    world.close()
+
+
+def _obb_aabb_overlap(centre: np.ndarray, c: np.ndarray, s: np.ndarray, half: np.ndarray, z: np.ndarray,
+                      boxes: np.ndarray, margin: float) -> np.ndarray:
+    """[n, P, M]: whether rectangle p (centre [n, P, 2], rotation cos/sin [n, P], half extents [P, 2], heights
+    [P, 2]) and box m ([n, M, 6]) overlap once both are grown by `margin` (separating axes: the box's two, the
+    rectangle's two; and the height ranges)."""
+    bc = (boxes[:, None, :, 0:2] + boxes[:, None, :, 3:5]) / 2  # [n, 1, M, 2]
+    bh = (boxes[:, None, :, 3:5] - boxes[:, None, :, 0:2]) / 2
+    d = centre[:, :, None, :] - bc  # [n, P, M, 2]
+    ac, as_ = np.abs(c)[:, :, None], np.abs(s)[:, :, None]
+    hx, hy = half[None, :, None, 0], half[None, :, None, 1]
+    ext_x = ac * hx + as_ * hy  # the rectangle's extent along world x
+    ext_y = as_ * hx + ac * hy
+    sep = (np.abs(d[..., 0]) > bh[..., 0] + ext_x + margin) | (np.abs(d[..., 1]) > bh[..., 1] + ext_y + margin)
+    du = c[:, :, None] * d[..., 0] + s[:, :, None] * d[..., 1]  # along the rectangle's own axes
+    dv = -s[:, :, None] * d[..., 0] + c[:, :, None] * d[..., 1]
+    sep |= np.abs(du) > hx + ac * bh[..., 0] + as_ * bh[..., 1] + margin
+    sep |= np.abs(dv) > hy + as_ * bh[..., 0] + ac * bh[..., 1] + margin
+    sep |= (z[None, :, None, 0] > boxes[:, None, :, 5] + margin) | (z[None, :, None, 1] < boxes[:, None, :, 2] - margin)
+    return ~sep

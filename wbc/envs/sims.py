@@ -186,24 +186,25 @@ class SimBatch:
         stops there: its later steps are undone (robot, hold and path state, its last termination), so it returns
         the observation, termination and state of the step it ended on, as with one step per action."""
         repeat = self.sims[0].action_repeat
-        out = self.step(actions, check)
         if repeat == 1:
-            return out
-        obs, reward, terminated, truncated, info = out
+            return self.step(actions, check)
+        # the observation of a step inside the repeat is only used where the sim's episode ends on it: the others
+        # are not computed (their noise is still drawn, so every generator advances as before)
+        obs, reward, terminated, truncated, info = self.step(actions, check, observe_all=False)
         reward, info = reward.copy(), {k: v.copy() for k, v in info.items()}
-        for _ in range(repeat - 1):
+        for k in range(1, repeat):
             ended = terminated | truncated
             if ended.all():
                 break
             frozen = self._row_state(ended)
-            o, r, te, tr, inf = self.step(actions, check=False)
+            o, r, te, tr, inf = self.step(actions, check=False, observe_all=k == repeat - 1)
             self._restore_rows(ended, frozen)
             live = ~ended
             obs[live], reward[live] = o[live], reward[live] + r[live]
             terminated, truncated = terminated | (te & live), truncated | (tr & live)
             info["terms"][live] += inf["terms"][live]
-            for k in ("termination", "success", "goal_dist_m", "tolerance_m"):
-                info[k][live] = inf[k][live]
+            for key in ("termination", "success", "goal_dist_m", "tolerance_m"):
+                info[key][live] = inf[key][live]
         return obs, reward, terminated, truncated, info
 
     def _row_state(self, rows: np.ndarray) -> dict:
@@ -228,11 +229,13 @@ class SimBatch:
             self.sims[i]._last_termination = last
             self.sims[i].robot.mark_moved()  # PyBullet's bodies are synced from the restored state when next asked
 
-    def step(self, actions: np.ndarray, check: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                                                     dict]:
-        """One step of every sim. `actions` [n, 5] integer bins (checked unless the caller did, `check=False`). Returns observations [n, 412] float32, rewards
-        [n], terminated [n], truncated [n] and per-sim arrays: `terms` [n, k] (in `term_names` order),
-        `termination` [n] codes (0 none, else 1 + index in TERMINATIONS), `success`, `goal_dist_m`, `tolerance_m`."""
+    def step(self, actions: np.ndarray, check: bool = True, observe_all: bool = True) -> tuple[
+            np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """One step of every sim. `actions` [n, 5] integer bins (checked unless the caller did, `check=False`).
+        Returns observations [n, 412] float32, rewards [n], terminated [n], truncated [n] and per-sim arrays: `terms`
+        [n, k] (in `term_names` order), `termination` [n] codes (0 none, else 1 + index in TERMINATIONS), `success`,
+        `goal_dist_m`, `tolerance_m`. With `observe_all=False` only the sims whose episode ends on this step are
+        observed (the other rows are zeros): what `act` needs inside an action repeat."""
         n, first, st = self.n, self.sims[0], self.robot_state
         if check:
             bins = first.robot_p.n_bins
@@ -274,8 +277,7 @@ class SimBatch:
             self.sims[i].robot.mark_moved()
 
         ee = self.kin.ee_poses(st.pose, st.q)
-        clean = self.scan()
-        obs = self.observe(ee, clean, (scan_z, scan_u) if lidar_noise else None, obs_z)
+        clean = self.scan() if observe_all or self._needs_safety else None
         d_goal = np.hypot(self.goal[:, 0] - ee[:, 0], self.goal[:, 1] - ee[:, 1])
         path_dev, path_left = self.path_distances(ee[:, :2])
         self.steps += 1
@@ -308,4 +310,13 @@ class SimBatch:
         terminated = (code == COLLISION) | (code == JOINT_LIMIT) | (code == SUCCESS)
         info = {"terms": term_arr, "termination": code, "success": success, "goal_dist_m": d_goal,
                 "tolerance_m": self.tolerance.copy()}
+        if observe_all:
+            obs = self.observe(ee, clean, (scan_z, scan_u) if lidar_noise else None, obs_z)
+        else:
+            obs = np.zeros((n, len(self._box_low)), dtype=np.float32)
+            rows = np.flatnonzero(code)
+            if len(rows):
+                obs[rows] = self.observe(ee[rows], clean[rows] if clean is not None else self.scan(rows),
+                                         (scan_z[rows], scan_u[rows]) if lidar_noise else None,
+                                         obs_z[rows] if obs_noise_on else None, rows)
         return obs, np.asarray(reward, dtype=np.float64), terminated, code == TIMEOUT, info

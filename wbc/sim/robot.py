@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from wbc.sim.world import World
@@ -266,35 +267,55 @@ class Kinematics:
         `collision_pieces`), so the test is conservative by construction (tests/sim/test_robot.py samples it)."""
         origins, angles = self._piece_frames(pose, q)
         centre, c, s = self._piece_obbs(origins, angles)
-        touch = _obb_aabb_overlap(centre, c, s, self._piece_h, self._piece_z, boxes, margin_m).any(axis=(1, 2))
+        touch = np.empty(len(pose), dtype=np.bool_)
+        _obb_aabb_any(centre, c, s, self._piece_h, self._piece_z, np.ascontiguousarray(boxes, dtype=np.float64),
+                      float(margin_m), touch)
         # self-collision: the rack-pair pieces against the rack, in the base frame (the world at base pose zero)
         origins, angles = self._piece_frames(np.zeros_like(pose), q)
         centre, c, s = self._piece_obbs(origins, angles)
         sel = self._rack_pairs
-        rack_hit = _obb_aabb_overlap(centre[:, sel], c[:, sel], s[:, sel], self._piece_h[sel], self._piece_z[sel],
-                                     np.broadcast_to(self._rack_box, (len(pose), 1, 6)), margin_m).any(axis=(1, 2))
+        rack_hit = np.empty(len(pose), dtype=np.bool_)
+        _obb_aabb_any(np.ascontiguousarray(centre[:, sel]), np.ascontiguousarray(c[:, sel]),
+                      np.ascontiguousarray(s[:, sel]), self._piece_h[sel], self._piece_z[sel],
+                      np.ascontiguousarray(np.broadcast_to(self._rack_box, (len(pose), 1, 6))), float(margin_m),
+                      rack_hit)
         return touch | rack_hit
 
 
-def _obb_aabb_overlap(centre: np.ndarray, c: np.ndarray, s: np.ndarray, half: np.ndarray, z: np.ndarray,
-                      boxes: np.ndarray, margin: float) -> np.ndarray:
-    """[n, P, M]: whether rectangle p (centre [n, P, 2], rotation cos/sin [n, P], half extents [P, 2], heights
-    [P, 2]) and box m ([n, M, 6]) overlap once both are grown by `margin` (separating axes: the box's two, the
-    rectangle's two; and the height ranges)."""
-    bc = (boxes[:, None, :, 0:2] + boxes[:, None, :, 3:5]) / 2  # [n, 1, M, 2]
-    bh = (boxes[:, None, :, 3:5] - boxes[:, None, :, 0:2]) / 2
-    d = centre[:, :, None, :] - bc  # [n, P, M, 2]
-    ac, as_ = np.abs(c)[:, :, None], np.abs(s)[:, :, None]
-    hx, hy = half[None, :, None, 0], half[None, :, None, 1]
-    ext_x = ac * hx + as_ * hy  # the rectangle's extent along world x
-    ext_y = as_ * hx + ac * hy
-    sep = (np.abs(d[..., 0]) > bh[..., 0] + ext_x + margin) | (np.abs(d[..., 1]) > bh[..., 1] + ext_y + margin)
-    du = c[:, :, None] * d[..., 0] + s[:, :, None] * d[..., 1]  # along the rectangle's own axes
-    dv = -s[:, :, None] * d[..., 0] + c[:, :, None] * d[..., 1]
-    sep |= np.abs(du) > hx + ac * bh[..., 0] + as_ * bh[..., 1] + margin
-    sep |= np.abs(dv) > hy + as_ * bh[..., 0] + ac * bh[..., 1] + margin
-    sep |= (z[None, :, None, 0] > boxes[:, None, :, 5] + margin) | (z[None, :, None, 1] < boxes[:, None, :, 2] - margin)
-    return ~sep
+@numba.njit(cache=True, nogil=True)
+def _obb_aabb_any(centre, c, s, half, z, boxes, margin, out):  # pragma: no cover - compiled
+    """out[i]: whether any piece p of sim i (rectangle centre [n, P, 2], rotation cos/sin [n, P], half extents
+    [P, 2], heights [P, 2]) overlaps any box m (boxes [n, M, 6]) once both are grown by `margin`: separating axes
+    (the box's two, the rectangle's two) and the height ranges. Compiled, stopping at a sim's first overlapping
+    pair; tests/sim/test_robot.py keeps the [n, P, M] numpy version as its oracle."""
+    n, pieces, m_boxes = centre.shape[0], centre.shape[1], boxes.shape[1]
+    for i in range(n):
+        hit = False
+        for p in range(pieces):
+            ac, as_ = abs(c[i, p]), abs(s[i, p])
+            hx, hy = half[p, 0], half[p, 1]
+            ext_x = ac * hx + as_ * hy
+            ext_y = as_ * hx + ac * hy
+            for m in range(m_boxes):
+                if z[p, 0] > boxes[i, m, 5] + margin or z[p, 1] < boxes[i, m, 2] - margin:
+                    continue
+                bcx = (boxes[i, m, 0] + boxes[i, m, 3]) / 2
+                bcy = (boxes[i, m, 1] + boxes[i, m, 4]) / 2
+                bhx = (boxes[i, m, 3] - boxes[i, m, 0]) / 2
+                bhy = (boxes[i, m, 4] - boxes[i, m, 1]) / 2
+                dx = centre[i, p, 0] - bcx
+                dy = centre[i, p, 1] - bcy
+                if abs(dx) > bhx + ext_x + margin or abs(dy) > bhy + ext_y + margin:
+                    continue
+                du = c[i, p] * dx + s[i, p] * dy
+                dv = -s[i, p] * dx + c[i, p] * dy
+                if abs(du) > hx + ac * bhx + as_ * bhy + margin or abs(dv) > hy + as_ * bhx + ac * bhy + margin:
+                    continue
+                hit = True
+                break
+            if hit:
+                break
+        out[i] = hit
 
 
 class Robot:
