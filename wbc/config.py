@@ -15,14 +15,17 @@ from typing import Any, Dict, List, Optional
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
+from wbc.envs.config import NoiseCfg, WBCEnvCfg, default_of, hydra_schema
 from wbc.envs.config import RewardCfg as EnvRewardCfg
-from wbc.envs.config import hydra_schema
+from wbc.sim.lidar import LidarParams
+
+# defaults below that the sims' config also has are read from it (one place per default)
 
 
 @dataclass
 class LidarCfg:
-    noise: bool = True
-    backend: str = "analytic"
+    noise: bool = default_of(LidarParams, "noise")
+    backend: str = default_of(LidarParams, "backend")
 
 
 @dataclass
@@ -35,12 +38,13 @@ class PaperBudgetCfg:
 class EnvCfg:
     name: str = MISSING
     id: str = MISSING
-    timeout_s: float = 120.0
-    action_repeat: int = 1  # simulator steps per action (the policy decides every action_repeat x 0.04 s)
-    prob_new_layout: float = 0.25
-    prob_proceed: float = 0.0
-    obs_noise: bool = True
-    action_noise: bool = True
+    timeout_s: float = default_of(WBCEnvCfg, "timeout_s")
+    action_repeat: int = default_of(WBCEnvCfg, "action_repeat")  # simulator steps per action (one decision every
+    # action_repeat x 0.04 s)
+    prob_new_layout: float = default_of(WBCEnvCfg, "prob_new_layout")
+    prob_proceed: float = default_of(WBCEnvCfg, "prob_proceed")
+    obs_noise: bool = default_of(NoiseCfg, "obs")
+    action_noise: bool = default_of(NoiseCfg, "action")
     lidar: LidarCfg = field(default_factory=LidarCfg)
     scene: Dict[str, Any] = field(default_factory=dict)
     paper: PaperBudgetCfg = field(default_factory=PaperBudgetCfg)
@@ -54,7 +58,7 @@ RewardCfg = hydra_schema(EnvRewardCfg, "RewardCfg", name=MISSING)
 @dataclass
 class AdrCfg:
     enabled: bool = True
-    tolerance_start_m: float = 0.5
+    tolerance_start_m: float = default_of(WBCEnvCfg, "tolerance_m")
     tolerance_end_m: float = 0.05
     steps: int = 25
     shrink_at: float = 0.63

@@ -243,3 +243,27 @@ def test_set_param_changes_the_next_spawns_and_names_a_bad_parameter():
             u.set_param(name, value)
     assert u.param("scene.spawn_range_x_m") == 0.5  # a refused value changes nothing
     env.close()
+
+
+def test_the_settings_are_views_of_the_one_config():
+    """A sim's settings are read from its `cfg` (no copies that a curriculum could leave behind); its saved state
+    carries the config, and a state saved before the tolerance lived there still loads."""
+    u = gym.make("wbc/Gap-v0").unwrapped
+    u.reset(seed=0)
+    u.set_param("tolerance_m", 0.2)
+    u.set_param("prob_new_layout", 0.5)
+    assert u.cfg.tolerance_m == u.tolerance_m == u._batch.tolerance[u._row] == 0.2
+    assert u.cfg.prob_new_layout == u.prob_new_layout == 0.5
+    with pytest.raises(AttributeError):
+        u.timeout_s = 3.0  # read-only: change the config instead (set_param)
+    state = u.sim_state()
+    fresh = gym.make("wbc/Gap-v0").unwrapped
+    fresh.reset(seed=1)
+    fresh.load_sim_state(state)
+    assert fresh.cfg == u.cfg and fresh._batch.tolerance[fresh._row] == 0.2
+    old = {k: v for k, v in state.items()}
+    old.update(cfg=state["cfg"].replace(tolerance_m=0.5), tolerance_m=0.3, start_fraction=1.0)  # the old layout
+    fresh.load_sim_state(old)
+    assert fresh.tolerance_m == 0.3 and fresh._batch.tolerance[fresh._row] == 0.3
+    u.close()
+    fresh.close()

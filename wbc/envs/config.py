@@ -322,19 +322,24 @@ class WBCEnvCfg:
     # ------------------------------------------------------------------ builders
     @classmethod
     def from_kwargs(cls, scene: str = "gap", reward: str | Mapping[str, Any] | RewardCfg = "clamp",
-                    reward_weights: Mapping[str, float | None] | None = None, tolerance_m: float = 0.5,
-                    timeout_s: float = 120.0, hold_time_s: float | None = None,
+                    reward_weights: Mapping[str, float | None] | None = None, hold_time_s: float | None = None,
                     hold_distance_shape: str | None = None, path_progress: str | None = None,
                     safety_threshold_m: float | None = None, scene_params: Mapping[str, Any] | None = None,
                     robot_params: Mapping[str, Any] | None = None, lidar_params: Mapping[str, Any] | None = None,
-                    obs_noise: bool = True, action_noise: bool = True, goal_obs_noise: float = 2.5e-4,
-                    vel_obs_noise: float = 1e-3, prob_new_layout: float = 0.25, prob_proceed: float = 0.0,
-                    hpf_cells_per_m: float = 8.0, render_mode: str | None = None,
-                    render_size: tuple[int, int] = (480, 360), start_library: str | None = None,
-                    start_fraction: float = 1.0, action_repeat: int = 1) -> WBCEnvCfg:
+                    obs_noise: bool | None = None, action_noise: bool | None = None,
+                    goal_obs_noise: float | None = None, vel_obs_noise: float | None = None,
+                    **fields: Any) -> WBCEnvCfg:
         """The keyword form of the gymnasium env: a reward variant by name or mapping plus optional overrides of
-        its fields, and the params dataclasses as mappings of overrides (`scene_params` on top of the scene's
-        generator defaults)."""
+        its fields, the params dataclasses as mappings of overrides (`scene_params` on top of the scene's
+        generator defaults), the noise switches, and any of `WBCEnvCfg`'s own fields (`tolerance_m`, `timeout_s`,
+        `action_repeat`, ...). What is not given takes the dataclasses' defaults: they are the only ones."""
+        unknown = sorted(set(fields) - set(PASSTHROUGH_FIELDS))
+        if unknown:
+            raise ValueError(f"unknown keyword(s) {unknown} (WBCEnvCfg fields: {', '.join(PASSTHROUGH_FIELDS)})")
+        if isinstance(fields.get("render_size"), list):
+            fields["render_size"] = tuple(fields["render_size"])
+        noise = {k: v for k, v in (("obs", obs_noise), ("action", action_noise), ("goal_obs_std", goal_obs_noise),
+                                   ("vel_obs_std", vel_obs_noise)) if v is not None}
         if isinstance(reward, RewardCfg):
             rew = dataclasses.asdict(reward)
         elif isinstance(reward, str):
@@ -364,15 +369,8 @@ class WBCEnvCfg:
             base = dict(scenes.GAP_TEST) if scene == "gap_test" else {}
             base.update(scene_params or {})
             scene_p = build(scenes.GapParams, base, "scene_params")
-        return cls(
-            scene=scene, scene_params=scene_p, reward=reward_cfg, robot=build(RobotParams, robot_kw, "robot"),
-            lidar=build(LidarParams, lidar_params, "lidar"),
-            noise=NoiseCfg(obs=obs_noise, action=action_noise, goal_obs_std=goal_obs_noise,
-                           vel_obs_std=vel_obs_noise),
-            tolerance_m=tolerance_m, timeout_s=timeout_s, prob_new_layout=prob_new_layout,
-            prob_proceed=prob_proceed, hpf_cells_per_m=hpf_cells_per_m, start_library=start_library,
-            start_fraction=start_fraction, render_mode=render_mode, action_repeat=action_repeat,
-            render_size=tuple(render_size) if isinstance(render_size, list) else render_size)
+        return cls(scene=scene, scene_params=scene_p, reward=reward_cfg, robot=build(RobotParams, robot_kw, "robot"),
+                   lidar=build(LidarParams, lidar_params, "lidar"), noise=NoiseCfg(**noise), **fields)
 
     @classmethod
     def from_config(cls, env: Mapping[str, Any], reward: Mapping[str, Any], **overrides: Any) -> WBCEnvCfg:
@@ -417,6 +415,17 @@ def hydra_schema(cls, cls_name: str, **defaults: Any):
             spec = field(default=f.default)
         specs.append((f.name, hints[f.name], spec))
     return dataclasses.make_dataclass(cls_name, specs)
+
+
+# WBCEnvCfg's fields that the keyword form takes as they are (the others are built from their own keywords)
+PASSTHROUGH_FIELDS = tuple(f.name for f in dataclasses.fields(WBCEnvCfg)
+                           if f.name not in ("scene", "scene_params", "reward", "robot", "lidar", "noise"))
+
+
+def default_of(cls, name: str) -> Any:
+    """The default of dataclass `cls`'s field `name` (for schemas that must not repeat it)."""
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    return f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
 
 
 def as_env_cfg(env_id: str, spec: WBCEnvCfg | Mapping[str, Any] | None = None) -> WBCEnvCfg:

@@ -51,27 +51,38 @@ class WBCEnv(gym.Env):
         self._build()
 
     def _configure(self, cfg: WBCEnvCfg) -> None:
-        """The plain attributes the sim and the batch read, from the (already checked) config; no PyBullet here."""
+        """The sim's one configuration (already checked) and the reward function built from it; no PyBullet here.
+        Every setting below is read from `self.cfg`, so a curriculum that changes one replaces `cfg` and nothing
+        else can lag behind."""
         self.cfg = cfg
-        r = cfg.reward
-        self.reward_fn = RewardFn(r.active_weights)
-        self.hold_time_s, self.hold_shape = r.hold_time_s, r.hold_distance_shape
-        self.safety_threshold_m, self.path_progress = r.safety_threshold_m, r.path_progress
-        self.robot_p, self.lidar_p = cfg.robot, cfg.lidar
-        self.scene_kind, self.scene_p = cfg.scene, cfg.scene_params
-        self.tolerance_m = cfg.tolerance_m
-        self.timeout_s = cfg.timeout_s
-        self.action_repeat = cfg.action_repeat
-        self.dt = self.robot_p.dt_s
-        self.max_steps = int(round(self.timeout_s / self.dt))
-        self.hold_steps_needed = int(round(self.hold_time_s / self.dt))
-        self.obs_noise, self.action_noise = cfg.noise.obs, cfg.noise.action
-        self.goal_obs_noise, self.vel_obs_noise = cfg.noise.goal_obs_std, cfg.noise.vel_obs_std
-        self.prob_new_layout, self.prob_proceed = cfg.prob_new_layout, cfg.prob_proceed
-        self.render_mode, self.render_size = cfg.render_mode, cfg.render_size
-        self.hpf_cells_per_m = cfg.hpf_cells_per_m
-        self.start_library_path = cfg.start_library
-        self.start_fraction = cfg.start_fraction  # the reverse start curriculum (wbc.curriculum.starts); 1 = off
+        self.reward_fn = RewardFn(cfg.reward.active_weights)
+
+    # the settings, as read-only views of `cfg` (what the sim, the batch and the controllers read)
+    robot_p = property(lambda self: self.cfg.robot)
+    lidar_p = property(lambda self: self.cfg.lidar)
+    scene_kind = property(lambda self: self.cfg.scene)
+    scene_p = property(lambda self: self.cfg.scene_params)
+    tolerance_m = property(lambda self: self.cfg.tolerance_m)
+    timeout_s = property(lambda self: self.cfg.timeout_s)
+    action_repeat = property(lambda self: self.cfg.action_repeat)
+    dt = property(lambda self: self.cfg.robot.dt_s)
+    max_steps = property(lambda self: int(round(self.cfg.timeout_s / self.cfg.robot.dt_s)))
+    hold_time_s = property(lambda self: self.cfg.reward.hold_time_s)
+    hold_steps_needed = property(lambda self: int(round(self.cfg.reward.hold_time_s / self.cfg.robot.dt_s)))
+    hold_shape = property(lambda self: self.cfg.reward.hold_distance_shape)
+    safety_threshold_m = property(lambda self: self.cfg.reward.safety_threshold_m)
+    path_progress = property(lambda self: self.cfg.reward.path_progress)
+    obs_noise = property(lambda self: self.cfg.noise.obs)
+    action_noise = property(lambda self: self.cfg.noise.action)
+    goal_obs_noise = property(lambda self: self.cfg.noise.goal_obs_std)
+    vel_obs_noise = property(lambda self: self.cfg.noise.vel_obs_std)
+    prob_new_layout = property(lambda self: self.cfg.prob_new_layout)
+    prob_proceed = property(lambda self: self.cfg.prob_proceed)
+    render_mode = property(lambda self: self.cfg.render_mode)
+    render_size = property(lambda self: self.cfg.render_size)
+    hpf_cells_per_m = property(lambda self: self.cfg.hpf_cells_per_m)
+    start_library_path = property(lambda self: self.cfg.start_library)
+    start_fraction = property(lambda self: self.cfg.start_fraction)  # the reverse start curriculum; 1 = off
 
     def _build(self) -> None:
         """World, robot, sensors, planner and spaces."""
@@ -154,14 +165,14 @@ class WBCEnv(gym.Env):
             raise ValueError(f"start fraction: {fraction!r} not in [0, 1]")
         if fraction < 1.0 and self.start_library_path is None:
             raise ValueError("set_start_fraction: this env was made without start_library")
-        self.start_fraction = float(fraction)
+        self.cfg = self.cfg.replace(start_fraction=float(fraction))
 
     def set_tolerance(self, tolerance_m: float) -> None:
         """Goal tolerance d_h in metres, used from the next step on (ADR drives it)."""
         if not (isinstance(tolerance_m, (int, float, np.integer, np.floating)) and not isinstance(tolerance_m, bool)
                 and math.isfinite(tolerance_m) and tolerance_m > 0):
             raise ValueError(f"tolerance_m: {tolerance_m!r} must be a positive number")
-        self.tolerance_m = float(tolerance_m)
+        self.cfg = self.cfg.replace(tolerance_m=float(tolerance_m))
         if getattr(self, "_batch", None) is not None:
             self._batch.tolerance[self._row] = self.tolerance_m
 
@@ -169,38 +180,28 @@ class WBCEnv(gym.Env):
         """Set one numeric parameter a curriculum drives (`WBCEnvCfg.with_param`'s names; checked the same way):
         `tolerance_m` acts from the next step on, `timeout_s` from the next step on (the time term and the step
         limit), `prob_*` and `scene.<field>` at the next reset (the next layout, goal and spawn)."""
-        cfg = self.cfg.with_param(name, value)
-        self.cfg = cfg
+        self.cfg = self.cfg.with_param(name, value)
         if name == "tolerance_m":
-            self.set_tolerance(cfg.tolerance_m)
-        elif name == "timeout_s":
-            self.timeout_s = cfg.timeout_s
-            self.max_steps = int(round(self.timeout_s / self.dt))
-        elif name in ("prob_new_layout", "prob_proceed"):
-            setattr(self, name, getattr(cfg, name))
-        else:
-            self.scene_p = cfg.scene_params
+            self.set_tolerance(self.cfg.tolerance_m)  # the batch's per-step copy too
 
     def sim_state(self) -> dict:
         """Everything the next steps and resets of this sim depend on (its generator, layout, path, start
         fraction, curriculum-set config, last termination, per-step state): `load_sim_state` on a sim built from
         the same configuration continues bit for bit. Picklable; for an exact resume of a training."""
         return {"rng": self.np_random.bit_generator.state, "cfg": self.cfg, "scene": self.scene, "path": self.path,
-                "tolerance_m": self.tolerance_m, "start_fraction": self.start_fraction,
                 "last_termination": self._last_termination, "row": self._batch.row_state(self._row)}
 
     def load_sim_state(self, state: dict) -> None:
         self.np_random.bit_generator.state = state["rng"]
         cfg = state["cfg"]
-        self.cfg, self.scene_p, self.timeout_s = cfg, cfg.scene_params, cfg.timeout_s
-        self.max_steps = int(round(self.timeout_s / self.dt))
-        self.prob_new_layout, self.prob_proceed = cfg.prob_new_layout, cfg.prob_proceed
-        self.start_fraction = state["start_fraction"]
+        if "tolerance_m" in state:  # saved before the tolerance and the start fraction lived in cfg only
+            cfg = cfg.replace(tolerance_m=state["tolerance_m"], start_fraction=state["start_fraction"])
+        self.cfg = cfg
         self._set_scene(state["scene"])
         self.path = state["path"]
         self._last_termination = state["last_termination"]
         self._batch.load_row_state(self._row, state["row"])
-        self.tolerance_m = state["tolerance_m"]
+        self._batch.tolerance[self._row] = self.tolerance_m
         self.robot.mark_moved()
 
     def param(self, name: str) -> float:
