@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # TEST_WORKERS=0 runs the suite in this process
 TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); echo $$(( n < 8 ? n : 8 )))
 
-.PHONY: help install test test-all run train scripted bench learn-check table1 table2 tables plots paper-protocol \
+.PHONY: help install test test-all run train scripted bench time-to-result learn-check table1 table2 tables plots paper-protocol \
 	paper-protocol-report clean
 
 help:  ## list targets
@@ -44,6 +44,10 @@ scripted: $(STAMP)  ## scripted controller, 100 episodes per env (the issue's so
 		out=outputs/scripted/eval-gap_test.json
 	$(PY) -m wbc.evaluate policy=scripted eval_env=corridor tolerances=[0.1] episodes=100 \
 		out=outputs/scripted/eval-corridor.json
+
+time-to-result: $(STAMP)  ## minutes from scratch to Gap-env clamp at 0.05 m (2 seeds, hours; alone on the machine) + speed rows
+	$(PY) -m pip install -q -e ".[sb3]"
+	$(PY) experiments/bench/time_to_result.py --with-speed-rows
 
 bench: $(STAMP)  ## env and training throughput benchmarks (print tables, write experiments/bench/*.json)
 	$(PY) experiments/bench/env_step.py

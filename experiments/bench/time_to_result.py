@@ -1,0 +1,167 @@
+"""Minutes to the Gap-env result: the clamp two-stage protocol from scratch to 0.05 m, per seed, timed.
+
+    python experiments/bench/time_to_result.py [--seeds 0 1] [--with-speed-rows] [--out experiments/bench/time_to_result.json]
+
+Stage 1 (`agent=ppo_fast env=gap reward=clamp adr=fixed budget=compare`) trains at 0.5 m until the last `--window`
+finished training episodes succeed >= `--stage1-success` (90 %); stage 2 (`+experiment=gap_adr_finetune`, forked from
+stage 1) runs the tolerance ADR until the last `--window` episodes were all at 0.05 m and succeed >= `--final-success`
+(80 %). Each stage is a `wbc.run` process in `--runs-dir`, watched through its `episodes.csv` and stopped with SIGTERM
+(it checkpoints and exits 75) when its goal is met, or at its frame cap. Minutes are wall time of both processes,
+start to exit. Measure alone on the machine: a training beside it halves what it gets.
+
+JSON: {"cpu", "machine", "seeds": [{"seed", "minutes", "frames", "final_tolerance", "train_success",
+"stage1": {...}, "stage2": {...}}], "median_minutes"}; `train_success` is the success of the last 10 % of stage 2's
+training episodes at the final tolerance. `--with-speed-rows` also runs `wbc_vs_sb3.py` and `env_step.py` first and
+stores their JSON under "speed", so that one command gives every speed figure of a session.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+EXIT_INTERRUPTED = 75  # wbc.run's exit code after a clean SIGTERM stop
+FINAL_TOLERANCE_M = 0.05
+
+
+def episodes(run_dir: Path) -> list[tuple[int, bool, float]]:
+    """(frame, success, tolerance) of every finished training episode so far (a half-written last line skipped)."""
+    path = run_dir / "episodes.csv"
+    if not path.is_file():
+        return []
+    out = []
+    with path.open(newline="") as f:
+        for row in csv.DictReader(f):
+            try:
+                out.append((int(row["frame"]), row["success"] in ("1", "True", "true"), float(row["tolerance"])))
+            except (KeyError, TypeError, ValueError):
+                continue
+    return out
+
+
+def last_iteration(run_dir: Path) -> tuple[int, float | None]:
+    """Frames and ADR tolerance of the run's last logged iteration (`metrics.csv`); (0, None) before the first."""
+    path = run_dir / "metrics.csv"
+    if not path.is_file():
+        return 0, None
+    with path.open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if (r.get("frames") or "").isdigit()]
+    return (int(rows[-1]["frames"]), float(rows[-1]["adr/tolerance"])) if rows else (0, None)
+
+
+def goal_met(eps: list[tuple[int, bool, float]], window: int, success: float, tolerance: float | None) -> bool:
+    """The last `window` episodes succeed >= `success` (and, with `tolerance`, were all at most that tolerance)."""
+    if len(eps) < window:
+        return False
+    last = eps[-window:]
+    if tolerance is not None and any(t > tolerance + 1e-9 for _, _, t in last):
+        return False
+    return sum(s for _, s, _ in last) / window >= success
+
+
+def run_stage(args: list[str], run_dir: Path, window: int, success: float, tolerance: float | None,
+              poll_s: float) -> dict:
+    """Start `python -m wbc.run <args>`, stop it when the goal is met; its timing and outcome."""
+    cmd = [sys.executable, "-m", "wbc.run", *args, f"hydra.run.dir={run_dir}", "progress=false", "logger=csv",
+           "evaluation.envs=[]"]
+    t0 = time.perf_counter()
+    log = (run_dir.parent / f"{run_dir.name}.out").open("w")
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    met = False
+    while proc.poll() is None:
+        time.sleep(poll_s)
+        if goal_met(episodes(run_dir), window, success, tolerance):
+            met = True
+            proc.send_signal(signal.SIGTERM)
+            break
+    rc = proc.wait()
+    log.close()
+    minutes = (time.perf_counter() - t0) / 60
+    if rc not in (0, EXIT_INTERRUPTED):
+        raise SystemExit(f"{' '.join(cmd)} exited {rc}; see {run_dir.parent / (run_dir.name + '.out')}")
+    frames, tolerance = last_iteration(run_dir)
+    return {"run_dir": str(run_dir), "minutes": minutes, "goal_met": met, "frames": frames,
+            "episodes": len(episodes(run_dir)), "final_tolerance": tolerance}
+
+
+def train_success(run_dir: Path, after_frame: int = 0) -> float | None:
+    """Success of the last 10 % of the run's training episodes after `after_frame` (a fork's CSV starts with its
+    source's) that were at its final tolerance."""
+    eps = [e for e in episodes(run_dir) if e[0] > after_frame]
+    if not eps:
+        return None
+    tail = eps[-max(1, len(eps) // 10):]
+    at_final = [s for _, s, t in tail if abs(t - eps[-1][2]) < 1e-9]
+    return sum(at_final) / len(at_final) if at_final else None
+
+
+def speed_rows() -> dict:
+    out = {}
+    for name, script in (("wbc_vs_sb3", "wbc_vs_sb3.py"), ("env_step", "env_step.py")):
+        path = HERE / f"{name}.json"
+        subprocess.run([sys.executable, str(HERE / script), "--out", str(path)], cwd=ROOT, check=True)
+        out[name] = json.loads(path.read_text())
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    ap.add_argument("--window", type=int, default=200, help="training episodes the goals are judged on")
+    ap.add_argument("--stage1-success", type=float, default=0.9)
+    ap.add_argument("--final-success", type=float, default=0.8)
+    ap.add_argument("--stage1-frames", type=int, default=6_000_000, help="stage 1's cap")
+    ap.add_argument("--stage2-frames", type=int, default=20_000_000, help="stage 2's cap")
+    ap.add_argument("--runs-dir", type=Path, default=ROOT / "outputs" / "time_to_result")
+    ap.add_argument("--poll-s", type=float, default=5.0)
+    ap.add_argument("--with-speed-rows", action="store_true")
+    ap.add_argument("--extra", nargs="*", default=[], help="overrides added to both stages (e.g. budget.smoke)")
+    ap.add_argument("--out", type=Path, default=HERE / "time_to_result.json")
+    args = ap.parse_args()
+    if args.window < 1 or not (0 < args.stage1_success <= 1 and 0 < args.final_success <= 1):
+        ap.error("--window must be >= 1 and the success thresholds in (0, 1]")
+    sys.path.insert(0, str(ROOT))
+    from wbc.runlog import cpu_model, machine_record
+
+    payload: dict = {"cpu": cpu_model(), "machine": machine_record(), "protocol": {
+        "stage1": "agent=ppo_fast env=gap reward=clamp adr=fixed budget=compare",
+        "stage2": "+experiment=gap_adr_finetune fork=<stage 1>", "window": args.window,
+        "stage1_success": args.stage1_success, "final_success": args.final_success, "extra": args.extra}}
+    if args.with_speed_rows:
+        payload["speed"] = speed_rows()
+    seeds = []
+    for seed in args.seeds:
+        base = args.runs_dir / f"s{seed}"
+        base.mkdir(parents=True, exist_ok=False)  # a fresh directory: the figures are from scratch
+        s1 = run_stage(["agent=ppo_fast", "env=gap", "reward=clamp", "adr=fixed", "budget=compare", f"seed={seed}",
+                        f"budget.frames={args.stage1_frames}", *args.extra], base / "stage1", args.window,
+                       args.stage1_success, None, args.poll_s)
+        # the fork continues stage 1's frame count (and copies its CSVs): stage 2's budget and frames are totals
+        s2 = run_stage(["+experiment=gap_adr_finetune", f"fork={base / 'stage1'}", f"seed={seed}",
+                        f"budget.frames={s1['frames'] + args.stage2_frames}", *args.extra], base / "stage2",
+                       args.window, args.final_success, FINAL_TOLERANCE_M, args.poll_s)
+        row = {"seed": seed, "minutes": s1["minutes"] + s2["minutes"], "frames": s2["frames"],
+               "final_tolerance": s2["final_tolerance"],
+               "train_success": train_success(base / "stage2", after_frame=s1["frames"]),
+               "reached": s1["goal_met"] and s2["goal_met"], "stage1": s1, "stage2": s2}
+        print(json.dumps({k: v for k, v in row.items() if not k.startswith("stage")}), flush=True)
+        seeds.append(row)
+    payload["seeds"] = seeds
+    payload["median_minutes"] = statistics.median(r["minutes"] for r in seeds)
+    args.out.write_text(json.dumps(payload, indent=1) + "\n")
+    print(f"median {payload['median_minutes']:.1f} minutes over seeds {args.seeds}; wrote {args.out}")
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("PYTHONUNBUFFERED", "1")
+    main()

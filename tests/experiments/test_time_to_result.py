@@ -1,0 +1,57 @@
+"""experiments/bench/time_to_result.py: its stopping rules, and (slow) both stages end to end at tiny caps."""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "experiments" / "bench"))
+
+import time_to_result as ttr  # noqa: E402
+
+
+def _write_episodes(run_dir: Path, rows):
+    run_dir.mkdir(parents=True, exist_ok=True)
+    with (run_dir / "episodes.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["frame", "sim", "return", "length", "success", "termination", "tolerance"])
+        for frame, success, tol in rows:
+            w.writerow([frame, 0, 1.0, 10, int(success), "success" if success else "collision", tol])
+        f.write("99999,0,1.0")  # a half-written last line is skipped
+
+
+def test_goals_judge_the_last_window_and_the_tolerance(tmp_path):
+    rows = [(i, i % 10 != 0, 0.5) for i in range(100)]  # 90 % successes at 0.5 m
+    _write_episodes(tmp_path, rows)
+    eps = ttr.episodes(tmp_path)
+    assert len(eps) == 100
+    assert ttr.goal_met(eps, 50, 0.9, None) and not ttr.goal_met(eps, 50, 0.95, None)
+    assert not ttr.goal_met(eps, 101, 0.5, None)  # fewer episodes than the window
+    assert not ttr.goal_met(eps, 50, 0.5, 0.05)  # not at the final tolerance
+    rows += [(100 + i, True, 0.05) for i in range(50)]
+    _write_episodes(tmp_path, rows)
+    eps = ttr.episodes(tmp_path)
+    assert ttr.goal_met(eps, 50, 1.0, 0.05) and not ttr.goal_met(eps, 51, 0.5, 0.05)
+    assert ttr.train_success(tmp_path) == 1.0  # the last 10 % (15 episodes), all at 0.05 m
+    assert ttr.train_success(tmp_path, after_frame=10_000) is None
+
+
+@pytest.mark.slow
+def test_both_stages_run_and_the_json_is_written(tmp_path):
+    out = tmp_path / "ttr.json"
+    extra = ["budget.num_workers=1", "budget.sims_per_worker=2", "budget.steps_per_sim=64", "budget.epochs=1",
+             "budget.minibatches=1"]
+    p = subprocess.run([sys.executable, str(ROOT / "experiments" / "bench" / "time_to_result.py"), "--seeds", "3",
+                        "--stage1-frames", "128", "--stage2-frames", "128", "--runs-dir", str(tmp_path / "runs"),
+                        "--poll-s", "0.5", "--out", str(out), "--extra", *extra],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stdout + p.stderr
+    r = json.loads(out.read_text())
+    (seed,) = r["seeds"]
+    assert seed["seed"] == 3 and not seed["reached"]  # 128 frames: the goals cannot be met, the caps end both
+    assert seed["stage1"]["frames"] == 128 and seed["frames"] == 256 and seed["final_tolerance"] == 0.5
+    assert r["cpu"] and r["median_minutes"] == seed["minutes"] > 0
