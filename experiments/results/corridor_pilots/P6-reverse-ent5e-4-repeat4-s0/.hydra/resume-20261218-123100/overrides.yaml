@@ -1,0 +1,1 @@
+- resume=experiments/results/corridor_pilots/P6-reverse-ent5e-4-repeat4-s0

@@ -1,0 +1,15 @@
+- agent=ppo_fast
+- env=corridor
+- reward=clamp
+- adr=fixed
+- budget=compare
+- budget.frames=8000000
+- agent.entropy_coef=5e-4
+- +env.scene.spawn_range_x_m=1.5
+- env.action_repeat=4
+- agent.mlp_hidden=[256,256]
+- seed=0
+- progress=false
+- logger=csv
+- budget.learner_threads=1
+- resume=auto
