@@ -267,19 +267,22 @@ class Kinematics:
         `collision_pieces`), so the test is conservative by construction (tests/sim/test_robot.py samples it)."""
         origins, angles = self._piece_frames(pose, q)
         centre, c, s = self._piece_obbs(origins, angles)
-        touch = np.empty(len(pose), dtype=np.bool_)
-        _obb_aabb_any(centre, c, s, self._piece_h, self._piece_z, np.ascontiguousarray(boxes, dtype=np.float64),
-                      float(margin_m), touch)
+        touch = _any_overlap(centre, c, s, self._piece_h, self._piece_z, boxes, margin_m)
         # self-collision: the rack-pair pieces against the rack, in the base frame (the world at base pose zero)
         origins, angles = self._piece_frames(np.zeros_like(pose), q)
         centre, c, s = self._piece_obbs(origins, angles)
         sel = self._rack_pairs
-        rack_hit = np.empty(len(pose), dtype=np.bool_)
-        _obb_aabb_any(np.ascontiguousarray(centre[:, sel]), np.ascontiguousarray(c[:, sel]),
-                      np.ascontiguousarray(s[:, sel]), self._piece_h[sel], self._piece_z[sel],
-                      np.ascontiguousarray(np.broadcast_to(self._rack_box, (len(pose), 1, 6))), float(margin_m),
-                      rack_hit)
+        rack_hit = _any_overlap(centre[:, sel], c[:, sel], s[:, sel], self._piece_h[sel], self._piece_z[sel],
+                                np.broadcast_to(self._rack_box, (len(pose), 1, 6)), margin_m)
         return touch | rack_hit
+
+
+def _any_overlap(centre, c, s, half, z, boxes, margin: float) -> np.ndarray:
+    """[n] bools: `_obb_aabb_any` on contiguous float64 copies where the inputs are views."""
+    out = np.empty(len(centre), dtype=np.bool_)
+    _obb_aabb_any(*(np.ascontiguousarray(a, dtype=np.float64) for a in (centre, c, s, half, z, boxes)),
+                  float(margin), out)
+    return out
 
 
 @numba.njit(cache=True, nogil=True)
