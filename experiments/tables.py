@@ -305,7 +305,7 @@ def windows_table(sweep: Path, step: float) -> tuple[str, list[dict]]:
     lines = [f"# Training episodes per {_frames_label(step, step)}{unit} frames: `python experiments/tables.py "
              f"windows {sweep} --step {f'{step / 1e6:g}e6' if big else f'{step:g}'}`", "",
              "An episode counts in the window where it ended. Entropy: the mean over the window's updates (nats). "
-             "ADR rate: the highest success rate of the tolerance ADR's window (it shrinks the tolerance at 0.8).", "",
+             "ADR rate: the highest success rate of the tolerance ADR's window (it shrinks the tolerance at `adr.shrink_at`, 0.63 by default).", "",
              "| run | frames | episodes | successes | mean length (steps) | mean return | mean entropy | "
              "max ADR rate | tolerance at end | endings |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
