@@ -176,10 +176,7 @@ class RewardCfg:
     def with_defaults(cls, m: Mapping[str, Any]) -> dict:
         """A stored reward mapping completed with the defaults of keys added after it was stored (old checkpoints),
         as plain values (what the Hydra node holds)."""
-        out = {}
-        for f in dataclasses.fields(cls):
-            default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
-            out[f.name] = m[f.name] if f.name in m else default
+        out = {f.name: m[f.name] if f.name in m else default_of(cls, f.name) for f in dataclasses.fields(cls)}
         return {**out, **{k: v for k, v in m.items() if k not in out}}
 
     @classmethod
