@@ -35,8 +35,8 @@ run: $(STAMP)  ## main job on a small default: a smoke-budget PPO run (reward=cl
 learn-check: $(STAMP)  ## the learner's regression test: learns a widened Gap-env in minutes or exits 1 (JSON last line)
 	$(PY) experiments/learn_check.py
 
-train: $(STAMP)  ## the laptop-budget run: `make train reward=baseline env=corridor`
-	$(PY) -m wbc.run reward=$(or $(reward),clamp) env=$(or $(env),gap) budget=laptop
+train: $(STAMP)  ## the learning protocol's full run (hours): `make train reward=baseline env=corridor`
+	$(PY) -m wbc.run reward=$(or $(reward),clamp) env=$(or $(env),gap)
 
 scripted: $(STAMP)  ## scripted controller, 100 episodes per env (the issue's solvability figures)
 	$(PY) -m wbc.evaluate policy=scripted eval_env=gap tolerances=[0.05] episodes=100 out=outputs/scripted/eval-gap.json

@@ -7,10 +7,13 @@ defaults:
   - start: none           # none (the env's spawn, the paper) | reverse (start-state curriculum from scripted episodes)
   - curriculum: none      # none | spawn_distance (Kindle's spawn-distance ADR before the tolerance ADR); any env parameter
   - pretrain: none        # none | scripted (imitate the scripted controller before PPO; beyond the paper)
-  - agent: ppo            # PPO with the reference scan-block network
-  - budget: laptop        # smoke (< 2 min) | laptop (~1 h on 2 cores) | paper (60M / 30M frames)
+  - agent: ppo            # ppo (the paper's, scan-block network) | ppo_fast (the learning preset; protocol=learn)
+  - budget: laptop        # smoke (< 2 min) | laptop (~1 h on 2 cores) | compare (protocol=learn) | paper (60M / 30M)
   - logger: wandb         # wandb (offline) | csv; metrics.csv is always written
-  - _self_
+  - _self_                # this file's values, before the protocol's (which may set `evaluation`)
+  - protocol: learn       # learn (what learns on a laptop: the groups above as conf/protocol/learn.yaml and
+                          # conf/protocol_env/learn_<env>.yaml set them) | paper (the groups above as chosen here)
+  - optional protocol_env: ${protocol}_${env}
 
 seed: 0
 device: auto              # learner device: auto (cuda if available) | cpu | cuda; sims always run on the CPU

@@ -191,7 +191,8 @@ def _last_wall(path: Path) -> float:
 def run_wbc(run_dir: Path, env: str, reward: str, tolerance_m: float, frames: int, seed: int, preset: str,
             extra: list[str]) -> None:
     """wbc.run as a user would call it (fixed tolerance, budget=compare, resume=auto continues a stopped run)."""
-    cmd = [sys.executable, "-m", "wbc.run", f"env={env}", f"reward={reward}", f"agent={preset}", "adr=fixed",
+    cmd = [sys.executable, "-m", "wbc.run", "protocol=paper", f"env={env}", f"reward={reward}", f"agent={preset}",
+           "adr=fixed",
            f"adr.tolerance_start_m={tolerance_m}", "budget=compare", f"budget.frames={frames}", f"seed={seed}",
            "logger=csv", "progress=false", "resume=auto", f"hydra.run.dir={run_dir}", *extra]
     subprocess.run(cmd, check=True)

@@ -61,6 +61,14 @@ BAD = [  # (override, text the one-line error must contain)
     ("+curriculum.terms.t={param:scene.nope,start:1,end:2}", "no field 'nope'"),
     ("+curriculum.terms.t={param:timeout_s,start:1,end:2,after:t}", "curriculum.terms.t.after='t'"),
     ("adr.after=nothing", "adr.after='nothing'"),
+    ("+curriculum.terms.t={kind:trigger}", "curriculum.terms.t.set: a trigger needs at least one value"),
+    ("+curriculum.terms.t={kind:trigger,set:{agent.gamma:0.9}}", "curriculum.terms.t: 'agent.gamma'"),
+    ("+curriculum.terms.t={kind:trigger,set:{agent.lr:0}}", "curriculum.terms.t.set.agent.lr=0.0: must be > 0"),
+    ("+curriculum.terms.t={kind:trigger,advance_at:0,set:{agent.lr:1e-4}}", "curriculum.terms.t.advance_at=0"),
+    ("+curriculum.terms.t={kind:trigger,set:{scene.nope:1}}", "no field 'nope'"),
+    ("+curriculum.terms.t={kind:trigger,set:{tolerance_m:0.1}}", "curriculum.terms.t: tolerance_m: the tolerance ADR"),
+    ("+curriculum.terms.t={param:agent.lr,start:1e-4,end:1e-5}", "curriculum.terms.t: 'agent.lr': a learner setting"),
+    ("+curriculum.terms.t={kind:trigger,set:{timeout_s:60},after:nope}", "curriculum.terms.t.after='nope'"),
     ("pretrain.episodes=0", "pretrain.episodes=0"),
 ]
 
@@ -196,7 +204,7 @@ def gap_run(tmp_path):
 
     schema.register()
     with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["budget=smoke"])
+        cfg = compose(config_name="config", overrides=["protocol=paper", "budget=smoke"])  # the paper's network
     run = tmp_path / "gap-run"
     (run / ".hydra").mkdir(parents=True)
     (run / "checkpoints").mkdir()

@@ -34,19 +34,46 @@ def test_every_option_composes_and_checks():
         assert plain["budget"]["frames"] > 0
 
 
-def test_defaults_are_the_paper_agent():
-    cfg = make()
+def test_the_paper_protocol_is_the_paper_agent():
+    cfg = make(["protocol=paper"])
     a = cfg.agent
     assert (a.clip_epsilon, a.clip_value, a.epochs, a.gamma, a.minibatches, a.gae_lambda) == \
         (0.2, False, 30, 0.999, 8, 0.8)
     assert a.entropy_coef == pytest.approx(0.00376, rel=1e-3)
     assert cfg.reward.name == "clamp" and cfg.env.id == "wbc/Gap-v0" and cfg.adr.tolerance_start_m == 0.5
+    assert a.net == "paper" and cfg.adr.enabled and cfg.adr.after is None and cfg.budget.name == "laptop"
+    assert cfg.curriculum.terms == {} and cfg.evaluation.envs == []
     paper = OmegaConf.to_container(make(["budget=paper", "env=corridor"]), resolve=True)["budget"]
     assert (paper["frames"], paper["num_workers"] * paper["sims_per_worker"], paper["steps_per_sim"]) == \
         (60_000_000, 32, 2048)
     gap = OmegaConf.to_container(make(["budget=paper"]), resolve=True)["budget"]
     assert (gap["frames"], gap["num_workers"]) == (30_000_000, 16)
     assert make(["reward=baseline"]).reward.weights.joint_limit == -20.0
+
+
+def test_the_default_protocol_is_the_one_that_learns_here_per_env():
+    """`python -m wbc.run reward=clamp env=gap` is the one-run two-stage Gap-env protocol; env=corridor the scan-block
+    learner of Table I; each env's part applies to its env only, and every experiment names its protocol."""
+    gap = OmegaConf.to_container(make(), resolve=True)
+    assert (gap["agent"]["name"], gap["agent"]["net"], gap["budget"]["name"]) == ("ppo_fast", "mlp", "learn")
+    assert (gap["budget"]["frames"], gap["budget"]["sims_per_worker"], gap["budget"]["steps_per_sim"]) == \
+        (12_000_000, 16, 128)
+    take_off = schema.curriculum_terms(make())["take_off"]
+    assert take_off["kind"] == "trigger" and take_off["advance_at"] == 0.9
+    assert take_off["set"] == {"agent.lr": 5e-5, "agent.entropy_coef": 5e-4}
+    assert gap["adr"]["after"] == "take_off" and gap["adr"]["update_every"] == 16
+    assert gap["evaluation"]["envs"] == ["gap", "gap_test"] and schema.check(make()) is None
+    assert make(["env=gap_test"]).adr.after == "take_off"
+    corridor = OmegaConf.to_container(make(["env=corridor"]), resolve=True)
+    assert corridor["agent"]["net"] == "paper" and corridor["env"]["action_repeat"] == 4
+    assert corridor["curriculum"]["terms"] == {} and corridor["adr"]["after"] is None
+    assert corridor["agent"]["entropy_coef"] == 5e-4 and corridor["evaluation"]["envs"] == ["corridor"]
+    assert corridor["budget"]["frames"] == 30_000_000
+    smoke = OmegaConf.to_container(make(["budget=smoke"]), resolve=True)["budget"]
+    assert (smoke["name"], smoke["frames"]) == ("smoke", 2048)  # a budget on the command line wins whole
+    for exp in options("experiment"):
+        text = (Path(CONF) / "experiment" / f"{exp}.yaml").read_text()
+        assert "override /protocol:" in text, exp
 
 
 def test_schema_rejects_typos_and_types():

@@ -15,7 +15,7 @@ import pytest
 from wbc.run import EXIT_INTERRUPTED
 from wbc.runlog import MetricsCSV, RunDirLocked, RunLock
 
-SMOKE = ["budget=smoke", "progress=false", "logger=csv", "agent=ppo_fast"]
+SMOKE = ["protocol=paper", "budget=smoke", "progress=false", "logger=csv", "agent=ppo_fast"]
 
 
 def wbc_run(run_dir: Path, *overrides, timeout=300, **kw):

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import torch
 
-SMOKE = ["budget=smoke", "progress=false"]
+SMOKE = ["protocol=paper", "budget=smoke", "progress=false"]  # the pipeline under the paper's defaults
 
 
 def run(tmp: Path, *overrides, timeout=300):
@@ -237,3 +237,26 @@ def test_curriculum_schedule_reaches_both_workers_and_resumes(tmp_path):
     subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", "budget.frames=1536"], capture_output=True,
                    text=True, timeout=300, check=True)
     assert [float(x["curriculum/timeout"]) for x in rows(d)][4:] == [2.0, 2.0]
+
+
+def test_the_take_off_trigger_switches_lr_and_entropy_once_and_resumes_switched(tmp_path):
+    """protocol=learn on Gap-env in one run: the `take_off` trigger fires at its success rate (made reachable here
+    with a 3 m tolerance), the next batches learn at its lr and entropy coefficient, the ADR starts only then, and a
+    resumed run keeps the switched settings (they live in the trigger's checkpointed state, not in the config)."""
+    d = tmp_path / "run"
+    trig = "curriculum.terms.take_off"
+    run(d, "protocol=learn", "env=gap", "logger=csv", "budget.frames=2048", "adr.tolerance_start_m=3.0", "adr.update_every=1",
+        f"{trig}.advance_at=0.05", f"{trig}.update_every=1", "evaluation.envs=[]")
+    r = rows(d)
+    fired = [i for i, x in enumerate(r) if float(x["curriculum/take_off"]) == 1.0]
+    assert fired and fired == list(range(fired[0], len(r))), "fires once, for good"
+    first = fired[0]  # the row of the first iteration after the decision that fired it
+    assert float(r[first - 1]["lr"]) == pytest.approx(2.5e-4) and float(r[first]["lr"]) == pytest.approx(5e-5)
+    assert float(r[first - 1]["entropy_coef"]) == pytest.approx(0.00376, rel=1e-3)
+    assert float(r[first]["entropy_coef"]) == pytest.approx(5e-4)
+    assert all(float(x["adr/tolerance"]) == 3.0 for x in r[:first + 1])  # the ADR waited for the trigger
+    subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", "budget.frames=3072"], capture_output=True,
+                   text=True, timeout=300, check=True)
+    resumed = rows(d)[len(r):]
+    assert resumed and all(float(x["lr"]) == pytest.approx(5e-5) for x in resumed)
+    assert all(float(x["entropy_coef"]) == pytest.approx(5e-4) for x in resumed)

@@ -15,6 +15,7 @@ from typing import Any, Dict, List, Optional
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
+from wbc.curriculum.adr import AGENT_PARAMS
 from wbc.envs.config import NoiseCfg, WBCEnvCfg, default_of, hydra_schema
 from wbc.envs.config import RewardCfg as EnvRewardCfg
 from wbc.sim.lidar import LidarParams
@@ -35,6 +36,11 @@ class PaperBudgetCfg:
 
 
 @dataclass
+class LearnBudgetCfg:
+    frames: int = MISSING  # protocol=learn's frame cap on this env (`budget=learn`)
+
+
+@dataclass
 class EnvCfg:
     name: str = MISSING
     id: str = MISSING
@@ -48,6 +54,7 @@ class EnvCfg:
     lidar: LidarCfg = field(default_factory=LidarCfg)
     scene: Dict[str, Any] = field(default_factory=dict)
     paper: PaperBudgetCfg = field(default_factory=PaperBudgetCfg)
+    learn: LearnBudgetCfg = field(default_factory=LearnBudgetCfg)
 
 
 # the reward group's node: the fields of the sims' frozen RewardCfg (wbc.envs.config), mutable for Hydra's merges;
@@ -70,21 +77,23 @@ class AdrCfg:
 
 @dataclass
 class CurriculumTermCfg:
-    """One curriculum over an env parameter (wbc.curriculum.adr): `levels` (the ADR's success-rate rule) or `linear`
-    (a schedule over frames)."""
+    """One curriculum (wbc.curriculum.adr): `levels` (the ADR's success-rate rule over an env parameter), `linear`
+    (an env parameter scheduled over frames) or `trigger` (a one-way stage switch on the success rate that puts
+    `set` in force: learner settings `agent.lr` / `agent.entropy_coef` and env parameters)."""
 
-    param: str = MISSING  # tolerance_m | timeout_s | prob_new_layout | prob_proceed | scene.<field>[.<0|1>]
+    param: Optional[str] = None  # levels / linear: tolerance_m | timeout_s | prob_new_layout | scene.<field>[.<0|1>]
     kind: str = "levels"
-    start: float = MISSING
-    end: float = MISSING
+    start: Optional[float] = None  # levels / linear
+    end: Optional[float] = None  # levels / linear
     steps: int = 10  # levels: steps from start to end; linear: equal jumps (0: smooth)
-    advance_at: float = 0.63
+    advance_at: float = 0.63  # levels: step towards `end` at this success rate; trigger: fire at it
     retreat_at: float = 0.10
     window: int = 5
     update_every: int = 1
-    after: Optional[str] = None  # levels: act only once this curriculum ("start", "tolerance" or a term) is done
+    after: Optional[str] = None  # levels / trigger: act only once this curriculum ("start", "tolerance", a term) is done
     begin_frames: int = 0  # linear: the value leaves `start` here...
     span_frames: int = 1  # ...and reaches `end` this many frames later
+    set: Dict[str, float] = field(default_factory=dict)  # trigger: {agent.lr | agent.entropy_coef | env param: value}
 
 
 @dataclass
@@ -104,10 +113,15 @@ def curriculum_terms(cfg) -> dict[str, dict]:
     for name, t in (cfg.curriculum.terms or {}).items():
         try:
             node = OmegaConf.merge(OmegaConf.structured(CurriculumTermCfg), t)
-            out[str(name)] = OmegaConf.to_container(node, throw_on_missing=True)
+            term = OmegaConf.to_container(node, throw_on_missing=True)
         except OmegaConfBaseException as e:
             msg = str(e).splitlines()[0]
             raise ValueError(f"curriculum.terms.{name}: {msg}") from None
+        if term["kind"] != "trigger":
+            for k in ("param", "start", "end"):
+                if term[k] is None:
+                    raise ValueError(f"curriculum.terms.{name}: Missing mandatory value: {k}")
+        out[str(name)] = term
     return out
 
 
@@ -347,21 +361,44 @@ def _check_curricula(cfg) -> str | None:
     names = {"start", "tolerance", *terms}
     if "start" in terms or "tolerance" in terms:
         return "curriculum.terms: 'start' and 'tolerance' are the start curriculum's and the ADR's names"
+    driven: dict[str, str] = {}  # env parameter -> the term that drives it
     for name, t in terms.items():
         key = f"curriculum.terms.{name}"
-        if t.kind not in ("levels", "linear"):
-            return f"{key}.kind={t.kind!r} not in (levels, linear)"
-        if t.param == "tolerance_m" and cfg.adr.enabled:
-            return f"{key}.param=tolerance_m: the tolerance ADR drives it (adr=fixed to schedule it here)"
+        if t.kind not in ("levels", "linear", "trigger"):
+            return f"{key}.kind={t.kind!r} not in (levels, linear, trigger)"
+        if t.kind == "trigger":
+            if not t.set:
+                return f"{key}.set: a trigger needs at least one value to set (e.g. {{agent.lr: 5e-5}})"
+            for k in ("window", "update_every"):
+                if getattr(t, k) < 1:
+                    return f"{key}.{k}={getattr(t, k)} must be >= 1"
+            if not 0.0 < t.advance_at <= 1.0:
+                return f"{key}.advance_at={t.advance_at}: need 0 < advance_at <= 1"
+            for k, v in t.set.items():
+                if (k == "agent.lr" and not v > 0) or (k == "agent.entropy_coef" and not v >= 0):
+                    return f"{key}.set.{k}={v}: must be {'> 0' if k == 'agent.lr' else '>= 0'}"
+            params = list(t.set)
+        else:
+            params = [t.param]
+        for p in params:
+            if p.startswith("agent.") and (t.kind != "trigger" or p not in AGENT_PARAMS):
+                return (f"{key}: {p!r}: a learner setting is set by a trigger term, one of "
+                        f"{', '.join(AGENT_PARAMS)}")
+            if p == "tolerance_m" and cfg.adr.enabled:
+                return f"{key}: tolerance_m: the tolerance ADR drives it (adr=fixed to schedule it here)"
+            if p in driven:
+                return f"{key}: {p} is already driven by curriculum.terms.{driven[p]}"
+            driven[p] = name
+        if t.kind in ("levels", "trigger"):
+            if t.after is not None and (t.after not in names or t.after == name):
+                return f"{key}.after={t.after!r}: not another curriculum (known: {', '.join(sorted(names))})"
         if t.kind == "levels":
             for k in ("steps", "window", "update_every"):
                 if getattr(t, k) < 1:
                     return f"{key}.{k}={getattr(t, k)} must be >= 1"
             if not 0.0 <= t.retreat_at < t.advance_at <= 1.0:
                 return f"{key}: need 0 <= retreat_at ({t.retreat_at}) < advance_at ({t.advance_at}) <= 1"
-            if t.after is not None and (t.after not in names or t.after == name):
-                return f"{key}.after={t.after!r}: not another curriculum (known: {', '.join(sorted(names))})"
-        else:
+        elif t.kind == "linear":
             if t.after is not None:
                 return f"{key}.after: a linear schedule follows the frame count, not another curriculum"
             if t.steps < 0 or t.begin_frames < 0 or t.span_frames < 1:

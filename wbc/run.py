@@ -162,9 +162,11 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
     except ValueError as e:
         _fail(str(e))
     for name, t in plain.get("curriculum", {}).get("terms", {}).items():
-        try:  # each curriculum's parameter exists for this env, and both ends are allowed values
-            for v in (t["start"], t["end"]):
-                sims.with_param(t["param"], v)
+        try:  # each curriculum's parameter exists for this env, and both ends (a trigger's values) are allowed
+            pairs = ([(t["param"], v) for v in (t["start"], t["end"])] if t["kind"] != "trigger" else
+                     [(k, v) for k, v in t["set"].items() if not k.startswith("agent.")])
+            for param, v in pairs:
+                sims.with_param(param, v)
         except ValueError as e:
             _fail(f"curriculum.terms.{name}: {e}")
     try:

@@ -238,6 +238,7 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals, sim_cfg: WBCEnvCfg) -> 
     curricula = Curricula(cfg, sizes.num_sims)
     library = _start_library(cfg, run_dir) if curricula.starts.enabled else None
     frames, iteration, state = _restore(cfg, run_dir, learner, curricula, sizes, stop)
+    learner.set_agent_values(curricula.agent_values())  # a resumed run's fired stages stay in force
     segment = {"iteration": iteration, "frames": frames,
                "started_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                "kind": "resume" if cfg.get("resume") else "fork" if cfg.get("fork") else "start",
@@ -282,7 +283,7 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals, sim_cfg: WBCEnvCfg) -> 
             torch.set_num_threads(learn_threads)
             iteration += 1
             frames += batch.numel()
-            lr = learner.lr_at(frames - batch.numel())
+            lr, entropy_coef = learner.lr_at(frames - batch.numel()), learner.agent["entropy_coef"]
             batch = batch.to(device)
             losses = learner.update(batch, lr)
             collector.update_policy_weights_()
@@ -294,8 +295,10 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals, sim_cfg: WBCEnvCfg) -> 
             used = curricula.row()
             curricula.update(outcomes, frames)
             curricula.push(push)
+            learner.set_agent_values(curricula.agent_values())  # a stage that fired applies from the next batch
             # ---------------------------------------------------------- log, checkpoint
             row = {"iteration": iteration, "frames": frames, **used, **curricula.row_after(), "lr": lr,
+                   "entropy_coef": entropy_coef,
                    "time/fps": batch.numel() / (collect_s + learn_s + other_s),
                    "time/collect_fps": batch.numel() / collect_s,
                    "time/collect_s": collect_s, "time/learn_s": learn_s, "time/other_s": other_s, **losses,

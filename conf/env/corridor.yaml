@@ -9,3 +9,4 @@ action_noise: true
 lidar: {noise: true, backend: analytic}
 scene: {}                 # generator overrides (wbc.sim.scenes.CorridorParams fields)
 paper: {frames: 60000000, sims: 32}   # the seed's Corridor-env budget (SPEC §7.3)
+learn: {frames: 30000000}              # protocol=learn's frame cap (budget=learn): an upper bound

@@ -9,3 +9,4 @@ action_noise: true
 lidar: {noise: true, backend: analytic}
 scene: {}                 # generator overrides (wbc.sim.scenes.GapParams fields)
 paper: {frames: 30000000, sims: 16}   # the seed's Gap-env budget (SPEC §7.3)
+learn: {frames: 12000000}              # protocol=learn's frame cap (budget=learn): the two stages took 6.1-10.6M

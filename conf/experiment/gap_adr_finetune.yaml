@@ -6,6 +6,7 @@
 # 32,768 frames (the reference's cadence at 2,048-frame batches). The pilots behind each value: experiments/LOG.md.
 #   python -m wbc.run +experiment=gap_adr_finetune fork=<stage-1 run dir or checkpoint> hydra.run.dir=<dir>
 defaults:
+  - override /protocol: paper   # its own settings, from the paper's defaults
   - override /env: gap
   - override /agent: ppo_fast
   - override /adr: tolerance

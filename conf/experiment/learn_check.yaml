@@ -5,6 +5,7 @@
 # succeed in ~30 % of episodes and standing still in ~13 % (experiments/learn_check.py measures the first), so a policy
 # must steer towards the goal from where it starts and then hold still for 1 s. 0.3 m tolerance, 8 s timeout.
 defaults:
+  - override /protocol: paper   # its own settings, from the paper's defaults
   - override /agent: ppo_fast
   - override /adr: fixed
   - override /budget: compare

@@ -5,6 +5,7 @@
 # learner split of `budget=paper_cpu`. Resumable: re-running the same command continues from checkpoints/latest.pt.
 #   python -m wbc.run +experiment=paper_protocol_gap reward=clamp|baseline seed=0 hydra.run.dir=<dir>
 defaults:
+  - override /protocol: paper   # its own settings, from the paper's defaults
   - override /env: gap
   - override /agent: ppo
   - override /adr: tolerance

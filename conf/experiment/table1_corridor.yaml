@@ -2,6 +2,7 @@
 # Table I: train on Corridor-env, evaluate at fixed tolerances 0.5 / 0.2 / 0.1 / 0.07 m; both rewards x seeds.
 #   python -m wbc.run +experiment=table1_corridor budget=smoke|laptop|paper [launcher=...]
 defaults:
+  - override /protocol: paper   # its own settings, from the paper's defaults
   - override /env: corridor
 
 resume: auto              # a re-launched sweep continues unfinished runs and skips finished ones

@@ -7,6 +7,7 @@
 #   python -m wbc.run +experiment=table1_reverse [hydra/launcher=joblib hydra.launcher.n_jobs=2 budget.learner_threads=1]
 #   python experiments/tables.py table1 multirun/table1_reverse --label '{reward} (reverse start)'
 defaults:
+  - override /protocol: paper   # its own settings, from the paper's defaults
   - override /env: corridor
   - override /agent: ppo_fast
   - override /start: reverse

@@ -2,6 +2,7 @@
 # Table II: train on Gap-env-train, evaluate at 0.05 m on Gap-env-train and Gap-env-test; both rewards x seeds.
 #   python -m wbc.run +experiment=table2_gap budget=smoke|laptop|paper [launcher=...]
 defaults:
+  - override /protocol: paper   # its own settings, from the paper's defaults
   - override /env: gap
 
 resume: auto              # a re-launched sweep continues unfinished runs and skips finished ones

@@ -134,7 +134,7 @@ def main() -> None:
     from wbc.runlog import cpu_model, machine_record
 
     payload: dict = {"cpu": cpu_model(), "machine": machine_record(), "protocol": {
-        "stage1": "agent=ppo_fast env=gap reward=clamp adr=fixed budget=compare",
+        "stage1": "protocol=paper agent=ppo_fast env=gap reward=clamp adr=fixed budget=compare",
         "stage2": "+experiment=gap_adr_finetune fork=<stage 1>", "window": args.window,
         "stage1_success": args.stage1_success, "final_success": args.final_success, "extra": args.extra}}
     if args.with_speed_rows:
@@ -143,8 +143,8 @@ def main() -> None:
     for seed in args.seeds:
         base = args.runs_dir / f"s{seed}"
         base.mkdir(parents=True, exist_ok=False)  # a fresh directory: the figures are from scratch
-        s1 = run_stage(["agent=ppo_fast", "env=gap", "reward=clamp", "adr=fixed", "budget=compare", f"seed={seed}",
-                        f"budget.frames={args.stage1_frames}", *args.extra], base / "stage1", args.window,
+        s1 = run_stage(["protocol=paper", "agent=ppo_fast", "env=gap", "reward=clamp", "adr=fixed", "budget=compare",
+                        f"seed={seed}", f"budget.frames={args.stage1_frames}", *args.extra], base / "stage1", args.window,
                        args.stage1_success, None, args.poll_s)
         # the fork continues stage 1's frame count (and copies its CSVs): stage 2's budget and frames are totals
         s2 = run_stage(["+experiment=gap_adr_finetune", f"fork={base / 'stage1'}", f"seed={seed}",

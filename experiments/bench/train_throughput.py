@@ -185,7 +185,8 @@ def e2e_fps(overrides: str, iterations: int, tree: Path | None, workdir: Path) -
     run_dir = workdir / f"run{len(list(workdir.iterdir()))}"
     args = shlex.split(overrides)
     frames_per_batch = None
-    cmd = [sys.executable, "-m", "wbc.run", "env=gap", "reward=clamp", "seed=0", "logger=csv", "progress=false",
+    cmd = [sys.executable, "-m", "wbc.run", "protocol=paper", "env=gap", "reward=clamp", "seed=0", "logger=csv",
+           "progress=false",
            "evaluation.envs=[]", f"hydra.run.dir={run_dir}", *args]
     env = dict(os.environ) if tree is None else tree_env(tree)
     cwd = None if tree is None else tree.resolve()

@@ -2,7 +2,7 @@
 
 import pytest
 
-from wbc.curriculum.adr import LevelCurriculum, LinearSchedule, ToleranceADR, build_curricula
+from wbc.curriculum.adr import LevelCurriculum, LinearSchedule, StageTrigger, ToleranceADR, build_curricula
 from wbc.curriculum.curricula import Curricula
 
 
@@ -98,3 +98,54 @@ def test_build_from_config_terms():
     assert isinstance(time, LinearSchedule) and time.update(frames=500_000) == pytest.approx(75.0)
     with pytest.raises(ValueError, match="kind"):
         build_curricula({"x": {**terms["time"], "kind": "cosine"}}, 1)
+
+
+def _trigger(**kw):
+    return dict(param=None, kind="trigger", start=None, end=None, steps=10, advance_at=0.9, retreat_at=0.1,
+                window=1, update_every=2, after=None, begin_frames=0, span_frames=1,
+                set={"agent.lr": 5e-5, "agent.entropy_coef": 5e-4, "timeout_s": 60.0}, **kw)
+
+
+def test_a_trigger_fires_once_on_its_cadence_and_never_goes_back():
+    (t,) = build_curricula({"take_off": _trigger()}, num_sims=4)
+    assert isinstance(t, StageTrigger) and not t.done and t.value == 0.0
+    assert t.agent_values() == {} and t.env_values() == {}
+    t.update(rate(4, 1.0), frames=100)  # call 1 of every 2: not a decision
+    assert not t.fired
+    t.update(rate(4, 0.75), frames=200)  # a decision, below 0.9 (window 1: this iteration's outcomes)
+    assert not t.fired
+    t.update(rate(4, 1.0), frames=300)
+    t.update(rate(4, 1.0), frames=400)
+    assert t.fired and t.done and t.fired_at == 400 and t.value == 1.0
+    assert t.agent_values() == {"lr": 5e-5, "entropy_coef": 5e-4} and t.env_values() == {"timeout_s": 60.0}
+    for f in range(500, 1000, 100):  # failures afterwards change nothing
+        t.update(rate(4, 0.0), frames=f)
+    assert t.fired_at == 400
+    again = build_curricula({"take_off": _trigger()}, num_sims=4)[0]
+    again.load_state_dict(t.state_dict())
+    assert again.state_dict() == t.state_dict() and again.fired
+
+
+def test_a_trigger_releases_the_adr_and_puts_its_values_in_force():
+    n = 2
+    adr = dict(tolerance_start_m=0.5, tolerance_end_m=0.05, steps=25, shrink_at=0.63, grow_at=0.10, window=1,
+               enabled=True, update_every=1, after="take_off")
+    start = dict(enabled=False, step=0.5, advance_at=0.63, retreat_at=0.1, window=1)
+    cur = Curricula({"adr": adr, "start": start,
+                     "curriculum": {"terms": {"take_off": {**_trigger(), "update_every": 1}}}}, n)
+    cur.update(rate(n, 0.5), frames=10)
+    assert cur.agent_values() == {} and cur.adr.tolerance == 0.5 and cur.row()["curriculum/take_off"] == 0.0
+    pushed = []
+    cur.push(lambda method, *args: pushed.append((method, *args)))
+    assert pushed == [("set_tolerance", 0.5)]  # nothing of the trigger's before it fires
+    cur.update(rate(n, 1.0), frames=20)  # fires; the ADR saw none of this iteration's outcomes
+    assert cur.agent_values() == {"lr": 5e-5, "entropy_coef": 5e-4} and cur.adr.tolerance == 0.5
+    cur.update(rate(n, 1.0), frames=30)
+    assert cur.adr.tolerance == pytest.approx(0.482) and cur.row()["curriculum/take_off"] == 1.0
+    pushed.clear()
+    cur.push(lambda method, *args: pushed.append((method, *args)))
+    assert ("set_param", "timeout_s", 60.0) in pushed
+    again = Curricula({"adr": adr, "start": start,
+                       "curriculum": {"terms": {"take_off": {**_trigger(), "update_every": 1}}}}, n)
+    again.load_state_dict(cur.state_dict())
+    assert again.agent_values() == cur.agent_values() and again.row() == cur.row()

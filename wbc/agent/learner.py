@@ -52,6 +52,7 @@ class PPOLearner:
         """`sim`: one `WBCEnv` of the run (its spaces size the network); builds the network with torch's current
         random state."""
         self.agent, self.sizes, self.device = agent, sizes, device
+        self.base_agent = agent  # `agent` less the settings a stage trigger put in force (`set_agent_values`)
         self.ac: ActorCritic = actor_critic_for(sim, agent)
         self.module = self.ac.module.to(device)
         self.loss_fn, self.gae = make_loss(self.ac, agent)
@@ -71,6 +72,12 @@ class PPOLearner:
         tk = self.loss_fn.tensor_keys
         self.loss_keys = [*self.ac.actor.in_keys, tk.action, tk.sample_log_prob, tk.advantage, tk.value_target,
                           tk.value]
+
+    def set_agent_values(self, values: dict[str, float]) -> None:
+        """Put learner settings in force over the config's (a fired stage trigger's `lr`, `entropy_coef`); the
+        lr schedule, if any, then applies to the new `lr`. `{}` restores the config's."""
+        self.agent = {**self.base_agent, **values}
+        self.loss_fn.entropy_coeff.fill_(self.agent["entropy_coef"])
 
     @property
     def precision_name(self) -> str:

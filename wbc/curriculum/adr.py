@@ -15,6 +15,11 @@ ADR is the instance `ToleranceADR` (0.5 -> 0.05 m in 25 steps at 0.63 / 0.10).
 `LinearSchedule` is the reference training script's `-cl param:start:end:begin:steps`: the value goes linearly from
 `start` (until frame `begin_frames`) to `end` (at `begin_frames + span_frames`), in `steps` equal jumps (0: smoothly).
 
+`StageTrigger` is a one-way switch on the same success signal: once the rate reaches `advance_at` it fires, for good,
+and from then on its `set` values are in force: learner settings (`agent.lr`, `agent.entropy_coef`) and env
+parameters. A curriculum gated on it (`after`) starts then. Its value is 0 before and 1 after. It is how one run
+holds the two stages that take Gap-env to 0.05 m (learn at 0.5 m, then the ADR with a smaller lr and entropy bonus).
+
 `update_every`: the reference decides once per 32,768-frame batch (16 sims x 2,048 steps), by when every sim's
 5-episode buffer holds fresh outcomes. With small batches (2,048 frames) a decision every batch acts on outcomes
 from before the last change and shrinks several steps in a row (measured: 0.5 -> 0.43 in 4 batches, then success
@@ -153,6 +158,66 @@ class LinearSchedule:
         self.value = float(state["value"])
 
 
+AGENT_PARAMS = ("agent.lr", "agent.entropy_coef")  # the learner settings a stage trigger may set
+
+
+class StageTrigger(SuccessBuffers):
+    """Fires once, for good, when the success rate reaches `advance_at` (checked every `update_every` calls); from
+    then on `set` ({name: value}, learner settings `AGENT_PARAMS` or env parameters) is in force."""
+
+    kind = "trigger"
+
+    def __init__(self, name: str, set_values: dict[str, float], advance_at: float = 0.9, window: int = 5,
+                 num_sims: int = 1, update_every: int = 1, after: str | None = None) -> None:
+        if window < 1 or num_sims < 1 or update_every < 1:
+            raise ValueError(f"curriculum {name}: window ({window}), num_sims ({num_sims}) and update_every "
+                             f"({update_every}) must be >= 1")
+        if not 0.0 < advance_at <= 1.0:
+            raise ValueError(f"curriculum {name}: need 0 < advance_at ({advance_at}) <= 1")
+        if not set_values:
+            raise ValueError(f"curriculum {name}: a trigger needs at least one value to `set`")
+        self.name, self.after, self.param = name, after, None
+        self.set_values = {str(k): float(v) for k, v in set_values.items()}
+        self.advance_at, self.window, self.update_every = float(advance_at), int(window), int(update_every)
+        self.calls = 0
+        self.fired_at: int | None = None  # the frame count of the decision that fired it
+        super().__init__(self.window, num_sims)
+
+    @property
+    def fired(self) -> bool:
+        return self.fired_at is not None
+
+    done = fired
+    value = property(lambda self: 1.0 if self.fired else 0.0)
+
+    def agent_values(self) -> dict[str, float]:
+        """The learner settings in force from this trigger ({"lr": ..}; empty before it fires)."""
+        if not self.fired:
+            return {}
+        return {k.split(".", 1)[1]: v for k, v in self.set_values.items() if k in AGENT_PARAMS}
+
+    def env_values(self) -> dict[str, float]:
+        if not self.fired:
+            return {}
+        return {k: v for k, v in self.set_values.items() if k not in AGENT_PARAMS}
+
+    def update(self, episodes: Iterable[tuple[int, bool]] = (), frames: int = 0) -> float:
+        self.record(episodes)
+        self.calls += 1
+        rate = self.success_rate
+        if not self.fired and rate is not None and self.calls % self.update_every == 0 and rate >= self.advance_at:
+            self.fired_at = int(frames)
+        return self.value
+
+    def state_dict(self) -> dict:
+        return {"fired_at": self.fired_at, "calls": self.calls, "buffers": self._buffers_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self._load_buffers(state["buffers"], self.name)
+        self.fired_at = None if state["fired_at"] is None else int(state["fired_at"])
+        self.calls = int(state.get("calls", 0))
+
+
 class ToleranceADR(LevelCurriculum):
     """The goal-tolerance ADR (SPEC §6): `tolerance_m` from `start_m` down to `end_m`."""
 
@@ -187,9 +252,12 @@ class ToleranceADR(LevelCurriculum):
         self.calls = int(state.get("calls", 0))
 
 
-def build_curricula(terms: dict, num_sims: int) -> list[LevelCurriculum | LinearSchedule]:
+Term = LevelCurriculum | LinearSchedule | StageTrigger
+
+
+def build_curricula(terms: dict, num_sims: int) -> list[Term]:
     """The curricula of the config's `curriculum.terms` (name -> fields of `wbc.config.CurriculumTermCfg`)."""
-    out: list[LevelCurriculum | LinearSchedule] = []
+    out: list[Term] = []
     for name, t in terms.items():
         if t["kind"] == "levels":
             out.append(LevelCurriculum(name, t["param"], t["start"], t["end"], t["steps"], t["advance_at"],
@@ -198,6 +266,9 @@ def build_curricula(terms: dict, num_sims: int) -> list[LevelCurriculum | Linear
         elif t["kind"] == "linear":
             out.append(LinearSchedule(name, t["param"], t["start"], t["end"], t["begin_frames"], t["span_frames"],
                                       t["steps"]))
+        elif t["kind"] == "trigger":
+            out.append(StageTrigger(name, t["set"], t["advance_at"], t["window"], num_sims,
+                                    update_every=t["update_every"], after=t.get("after")))
         else:
-            raise ValueError(f"curriculum.terms.{name}.kind={t['kind']!r} not in (levels, linear)")
+            raise ValueError(f"curriculum.terms.{name}.kind={t['kind']!r} not in (levels, linear, trigger)")
     return out

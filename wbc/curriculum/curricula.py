@@ -1,10 +1,11 @@
 """Every curriculum of a run, as one object the trainer owns: the reverse start curriculum (`start`), the goal
-tolerance ADR (`adr`) and the `curriculum.terms` over other env parameters.
+tolerance ADR (`adr`) and the `curriculum.terms` over other env parameters and stage triggers.
 
 Once per PPO iteration `update` applies each rule to the iteration's finished episodes; `push` sends every value
-to every sim; `row` is what metrics.csv logs; `state_dict` goes into the checkpoint. Order and gates: the start
-curriculum acts first and alone; the tolerance ADR acts once it is done and once `adr.after` (a term) is done; a
-term with `after` acts once that curriculum is done.
+to every sim; `agent_values` are the learner settings the fired stage triggers put in force; `row` is what
+metrics.csv logs; `state_dict` goes into the checkpoint. Order and gates: the start curriculum acts first and
+alone; the tolerance ADR acts once it is done and once `adr.after` (a term) is done; a term with `after` acts once
+that curriculum is done.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 import logging
 from typing import Callable
 
-from wbc.curriculum.adr import LevelCurriculum, LinearSchedule, ToleranceADR, build_curricula
+from wbc.curriculum.adr import StageTrigger, Term, ToleranceADR, build_curricula
 from wbc.curriculum.starts import StartCurriculum
 
 log = logging.getLogger("wbc.curriculum")
@@ -26,7 +27,7 @@ class Curricula:
                                 update_every=a["update_every"], after=a.get("after"))
         self.starts = StartCurriculum(st["step"], st["advance_at"], st["retreat_at"], st["window"], num_sims,
                                       enabled=st["enabled"])
-        self.terms: list[LevelCurriculum | LinearSchedule] = build_curricula(
+        self.terms: list[Term] = build_curricula(
             cfg.get("curriculum", {}).get("terms", {}), num_sims)
 
     def update(self, outcomes: list[tuple[int, bool]], frames: int) -> None:
@@ -45,14 +46,31 @@ class Curricula:
         call("set_tolerance", self.adr.tolerance)
         if self.starts.enabled:
             call("set_start_fraction", self.starts.fraction)
+        for param, value in self._env_values():
+            call("set_param", param, value)
+
+    def _env_values(self) -> list[tuple[str, float]]:
+        out = []
         for c in self.terms:
-            call("set_param", c.param, c.value)
+            if isinstance(c, StageTrigger):
+                out += list(c.env_values().items())
+            else:
+                out.append((c.param, c.value))
+        return out
 
     def sim_cfg(self, sim_cfg):
         """The sims' config with the terms' current values (the first episodes start under them)."""
-        for c in self.terms:
-            sim_cfg = sim_cfg.with_param(c.param, c.value)
+        for param, value in self._env_values():
+            sim_cfg = sim_cfg.with_param(param, value)
         return sim_cfg
+
+    def agent_values(self) -> dict[str, float]:
+        """The learner settings in force ({"lr": .., "entropy_coef": ..}): those of every fired stage trigger."""
+        out: dict[str, float] = {}
+        for c in self.terms:
+            if isinstance(c, StageTrigger):
+                out.update(c.agent_values())
+        return out
 
     def row(self) -> dict:
         """The values in force for the iteration about to be logged (read before `update`)."""
