@@ -17,6 +17,8 @@ seed: 100000              # episode k resets with seed + k: every policy meets t
 workers: 2                # evaluation processes
 video: false              # write a GIF of the first episodes per tolerance (PyBullet TinyRenderer)
 video_episodes: 2
+bins: null                # layout features to bin the episodes by, e.g. [tunnel_width_m,goal_depth_m] (Gap-env)
+bin_count: 3              # equal-width bins over each feature's observed range
 out: null                 # JSON path; default <run>/eval[-<env>][-tol<t>].json (or outputs/scripted/... for scripted)
 
 hydra:

@@ -236,7 +236,11 @@ def _evaluate(monkeypatch, args):
     (["tolerances=[nan]"], "tolerances=[nan]"),
     (["checkpoint=nope"], "checkpoint=nope"),
     (["policy=foo"], "policy='foo'"),
-], ids=["foreign-checkpoint", "unwritable-out", "eval-env", "seed", "nan-tolerance", "missing-checkpoint", "policy"])
+    (["bins=[tunnel_widht_m]"], "gap layouts record no tunnel_widht_m (they record: tunnel_width_m,"),
+    (["eval_env=corridor", "bins=[goal_depth_m]"], "corridor layouts record no goal_depth_m"),
+    (["bins=[goal_depth_m]", "bin_count=0"], "bin_count=0 must be >= 1"),
+], ids=["foreign-checkpoint", "unwritable-out", "eval-env", "seed", "nan-tolerance", "missing-checkpoint", "policy",
+        "bins-typo", "bins-corridor", "bin-count"])
 def test_evaluate_bad_input_is_one_line(gap_run, args, named, monkeypatch, capsys, no_simulator):
     code = _evaluate(monkeypatch, [f"run={gap_run}", *args])
     err = capsys.readouterr().err.strip().splitlines()

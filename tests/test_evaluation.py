@@ -28,6 +28,35 @@ def test_scripted_evaluation_summary():
     assert s["mean_episode_time_s"] > 0
 
 
+def test_episodes_binned_by_the_layouts_features():
+    """Gap-env-test draws tunnel width, length and goal depth per layout: the layouts record the values they drew
+    (inside the test's ranges), and `by_feature` splits the episodes into equal-width bins that partition them."""
+    from wbc.sim.scenes import GAP_FEATURES, GAP_TEST
+
+    kw = eval_env_cfg(load_option("env", "gap_test"), load_option("reward", "clamp"))
+    res = evaluate("wbc/GapTest-v0", kw, [0.5], episodes=6, seed=0, policies=["random"], checkpoint=None,
+                   workers=1, bins={"tunnel_width_m": 2, "goal_depth_m": 3})
+    s = res["random"]["0.5"]
+    by = s["by_feature"]
+    assert set(by) == {"tunnel_width_m", "goal_depth_m"} and len(by["tunnel_width_m"]) == 2
+    for name, rows in by.items():
+        assert sum(r["episodes"] for r in rows) == s["episodes"] == 6
+        assert sum(r["successes"] for r in rows) == s["successes"]
+        assert all(a["range"][1] == pytest.approx(b["range"][0]) for a, b in zip(rows, rows[1:]))
+        assert sum(sum(r["terminations"].values()) for r in rows) == 6
+    lo, hi = by["tunnel_width_m"][0]["range"][0], by["tunnel_width_m"][-1]["range"][1]
+    assert GAP_TEST["tunnel_width_m"][0] <= lo < hi <= GAP_TEST["tunnel_width_m"][1]
+    from wbc.evaluation import rollouts
+
+    eps = rollouts("wbc/GapTest-v0", kw, 0.5, [0, 1, 2], "random", None, workers=1)
+    for e in eps:
+        f = dict(e.features)
+        assert tuple(f) == GAP_FEATURES
+        assert GAP_TEST["tunnel_length_m"][0] <= f["tunnel_length_m"] <= GAP_TEST["tunnel_length_m"][1]
+        assert GAP_TEST["goal_depth_m"][0] - 1e-9 <= f["goal_depth_m"] <= GAP_TEST["goal_depth_m"][1] + 1e-9
+        assert abs(f["goal_lateral_m"]) <= f["tunnel_width_m"] / 2
+
+
 @pytest.fixture(params=["ppo", "ppo_fast"])
 def tiny_checkpoint(tmp_path, request):
     """An untrained checkpoint as the trainer writes it, for the paper network and for the MLP preset (whose

@@ -2,7 +2,9 @@
 
 Writes {"results": {"sampled"|"greedy"|"scripted": {"<tolerance>": summary}}, ...} where a summary has the success
 rate with its 95 % Wilson interval, the termination histogram, the mean final EE-goal distance of unsuccessful
-episodes, the mean episode time and return.
+episodes, the mean episode time and return; with `bins=[<feature>, ...]` also `by_feature`: the same per
+equal-width bin (`bin_count`) of each layout feature the env's scenes record (Gap-env: tunnel_width_m,
+tunnel_length_m, goal_depth_m, goal_lateral_m).
 """
 
 from __future__ import annotations
@@ -74,9 +76,21 @@ def main(cfg: DictConfig) -> dict:
     from wbc.evaluation import eval_env_cfg, write_eval
 
     try:
-        eval_env_cfg(env_cfg, reward_cfg)  # the sims' typed config, checked before any episode runs
+        sims = eval_env_cfg(env_cfg, reward_cfg)  # the sims' typed config, checked before any episode runs
     except (ValueError, KeyError) as e:
         _fail(str(e))
+    bins = None
+    if cfg.bins:
+        from wbc.sim.scenes import GAP_FEATURES, GapParams
+
+        known = GAP_FEATURES if isinstance(sims.scene_params, GapParams) else ()
+        unknown = [b for b in cfg.bins if b not in known]
+        if unknown:
+            _fail(f"bins={list(cfg.bins)}: {env_cfg['name']} layouts record no {', '.join(map(str, unknown))} "
+                  f"(they record: {', '.join(known) or 'nothing'})")
+        if cfg.bin_count < 1:
+            _fail(f"bin_count={cfg.bin_count} must be >= 1")
+        bins = {str(b): int(cfg.bin_count) for b in cfg.bins}
     if cfg.out is not None:
         out = Path(cfg.out)
     else:
@@ -88,10 +102,15 @@ def main(cfg: DictConfig) -> dict:
         _fail(problem)
     payload = write_eval(out, policy=cfg.policy, env_cfg=env_cfg, reward_cfg=reward_cfg, tolerances=tolerances,
                          episodes=cfg.episodes, seed=cfg.seed, workers=cfg.workers, checkpoint=checkpoint, meta=meta,
-                         video=cfg.video, video_episodes=cfg.video_episodes)
+                         video=cfg.video, video_episodes=cfg.video_episodes, bins=bins)
     for mode, per_tol in payload["results"].items():
         line = ", ".join(f"{tol}: {s['success_rate']:.2f}" for tol, s in per_tol.items())
         print(f"{mode:9s} success {line}")
+        for tol, s in per_tol.items():
+            for name, rows in s.get("by_feature", {}).items():
+                cells = ", ".join(f"[{r['range'][0]:.3f}, {r['range'][1]:.3f}]: {r['successes']}/{r['episodes']}"
+                                  for r in rows)
+                print(f"{'':9s} {tol} by {name}: {cells}")
     print(f"wrote {out}")
     return payload
 

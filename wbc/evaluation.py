@@ -41,6 +41,7 @@ class EpisodeResult:
     states: np.ndarray | None = None  # with `record_states`: robot (x, y, yaw, q1, q4) at reset and after each step
     # with `record_transitions`: (observations [T, 412], actions [T, 5], rewards [T]) of every step
     transitions: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    features: tuple[tuple[str, float], ...] = ()  # the layout's drawn values (wbc.sim.scenes.Scene.features)
 
 
 @dataclass
@@ -178,7 +179,7 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
             if render and i == 0 and videos_done < job.video_episodes and a["steps"] % 4 == 1:
                 frames.append(envs[0].render())
             if terminated[i] or truncated[i]:
-                results.append(_result(a, infos, i, envs[i] if job.record_states else None))
+                results.append(_result(a, infos, i, envs[i], job.record_states))
                 if render and i == 0 and videos_done < job.video_episodes:
                     videos_done += 1
                 active[i] = None
@@ -196,21 +197,43 @@ def run_job(job: EvalJob) -> list[EpisodeResult]:
     return results
 
 
-def _result(a: dict, infos: dict, i: int, env=None) -> EpisodeResult:
-    """The finished episode of sim i (`env` given: with its layout and states)."""
+def _result(a: dict, infos: dict, i: int, env, with_scene: bool = False) -> EpisodeResult:
+    """The finished episode of sim i (`env`), with its layout's features (and, `with_scene`, its layout)."""
     code = int(infos["termination"][i])
     return EpisodeResult(a["seed"], TERMINATIONS[code - 1] if code else "", bool(infos["success"][i]),
                          float(infos["goal_dist_m"][i]), a["steps"], float(a["ret"]),
-                         env.scene if env is not None else None,
+                         env.scene if with_scene else None,
                          np.array(a["states"]) if a["states"] is not None else None,
-                         tuple(np.array(v) for v in a["steps_seen"]) if a["steps_seen"] is not None else None)
+                         tuple(np.array(v) for v in a["steps_seen"]) if a["steps_seen"] is not None else None,
+                         env.scene.features)
 
 
 def _robot_state(env) -> np.ndarray:
     return np.concatenate([env.robot.pose, env.robot.q])
 
 
-def summarise(results: list[EpisodeResult], dt_s: float) -> dict[str, Any]:
+def summarise(results: list[EpisodeResult], dt_s: float, bins: dict[str, int] | None = None) -> dict[str, Any]:
+    """Success rate (Wilson 95 %), endings, the mean final EE-goal distance of unsuccessful episodes, mean time and
+    return; with `bins` ({feature: count}) also `by_feature`: the same per equal-width bin of each layout feature."""
+    out = _rates(results, dt_s)
+    if bins:
+        out["by_feature"] = {name: feature_bins(results, name, count, dt_s) for name, count in bins.items()}
+    return out
+
+
+def feature_bins(results: list[EpisodeResult], name: str, count: int, dt_s: float) -> list[dict[str, Any]]:
+    """`count` equal-width bins over the observed range of layout feature `name` (the last bin closed; one bin if
+    every episode has the same value), each with its range and `summarise`'s rates."""
+    values = np.array([dict(r.features)[name] for r in results])
+    lo, hi = float(values.min()), float(values.max())
+    count = count if hi > lo else 1
+    edges = np.linspace(lo, hi, count + 1)
+    which = np.minimum(np.searchsorted(edges, values, side="right") - 1, count - 1)
+    return [{"range": [float(edges[b]), float(edges[b + 1])],
+             **_rates([r for r, w in zip(results, which) if w == b], dt_s)} for b in range(count)]
+
+
+def _rates(results: list[EpisodeResult], dt_s: float) -> dict[str, Any]:
     n = len(results)
     k = sum(r.success for r in results)
     failed = [r.final_goal_dist_m for r in results if not r.success]
@@ -254,9 +277,9 @@ def rollouts(env_id: str, env_cfg: WBCEnvCfg | dict, tolerance_m: float, seeds: 
 def evaluate(env_id: str, env_cfg: WBCEnvCfg | dict, tolerances: list[float], episodes: int, seed: int,
              policies: list[str],
              checkpoint: str | None, workers: int, dt_s: float = 0.04, video_dir: str | None = None,
-             video_episodes: int = 0) -> dict:
+             video_episodes: int = 0, bins: dict[str, int] | None = None) -> dict:
     """{policy: {tolerance: summary}} over `episodes` fresh episodes per tolerance (seeds seed .. seed+episodes-1);
-    every (policy, tolerance) share goes to one pool of `workers` processes."""
+    every (policy, tolerance) share goes to one pool of `workers` processes. `bins`: see `summarise`."""
     if len(set(map(float, tolerances))) != len(tolerances):
         raise ValueError(f"tolerances={list(tolerances)}: a tolerance appears twice (its episodes would be counted "
                          f"twice)")
@@ -270,7 +293,7 @@ def evaluate(env_id: str, env_cfg: WBCEnvCfg | dict, tolerances: list[float], ep
     grouped: dict[tuple[str, float], list[EpisodeResult]] = {}
     for key, out in zip(keys, _run(jobs, workers)):
         grouped.setdefault(key, []).extend(out)
-    return {policy: {f"{tol:g}": summarise(sorted(grouped[(policy, tol)], key=lambda r: r.seed), dt_s)
+    return {policy: {f"{tol:g}": summarise(sorted(grouped[(policy, tol)], key=lambda r: r.seed), dt_s, bins)
                      for tol in map(float, tolerances)} for policy in policies}
 
 
@@ -282,7 +305,8 @@ def eval_env_cfg(env_cfg: dict, reward_cfg: dict) -> WBCEnvCfg:
 
 def write_eval(out: Path, *, policy: str, env_cfg: dict, reward_cfg: dict, tolerances: list[float], episodes: int,
                seed: int, workers: int, checkpoint: str | None = None, meta: dict | None = None,
-               video: bool = False, video_episodes: int = 0, extra: dict | None = None) -> dict:
+               video: bool = False, video_episodes: int = 0, extra: dict | None = None,
+               bins: dict[str, int] | None = None) -> dict:
     """Evaluate (learned: sampled + greedy; or scripted) and write the eval JSON atomically; returns it."""
     import json
     import os
@@ -294,7 +318,7 @@ def write_eval(out: Path, *, policy: str, env_cfg: dict, reward_cfg: dict, toler
     t = time.perf_counter()
     results = evaluate(env_cfg["id"], eval_env_cfg(env_cfg, reward_cfg), tolerances, episodes, seed, modes,
                        checkpoint, workers, video_dir=str(out.parent / "videos") if video else None,
-                       video_episodes=video_episodes)
+                       video_episodes=video_episodes, bins=bins)
     payload = {**(meta or {}), "policy": policy, "env": env_cfg["name"], "env_id": env_cfg["id"],
                "reward": reward_cfg["name"], "episodes": episodes, "seed": seed,
                "tolerances": [float(x) for x in tolerances], "wall_s": time.perf_counter() - t, "workers": workers,

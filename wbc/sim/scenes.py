@@ -74,6 +74,9 @@ class Scene:
     grid_bounds: tuple[float, float, float, float]  # x0, x1, y0, y1 of the HPF grid
     spawn: SpawnRegion
     goal_slots: tuple[tuple[float, float], ...] = ()  # bookcase x-ranges a new goal can be drawn on
+    # the generator's drawn values that describe the layout ((name, value), ...; `GAP_FEATURES` for Gap-env), which
+    # the evaluation can bin its episodes by (`wbc.evaluate bins=[...]`)
+    features: tuple[tuple[str, float], ...] = ()
 
     def planner_boxes(self) -> list[Box]:
         """Boxes the HPF grid marks as obstacles: all but the corridor walls, which only the grid border stands for
@@ -351,8 +354,14 @@ def gap(rng: np.random.Generator, p: GapParams) -> Scene:
     spawn = SpawnRegion((p.spawn_x_m - n, p.spawn_x_m + n), (p.spawn_y_m - n, p.spawn_y_m + n),
                         (-math.pi / 2 - p.spawn_yaw_noise_rad, -math.pi / 2 + p.spawn_yaw_noise_rad),
                         (-p.q1_noise_rad, p.q1_noise_rad), p.q4_range_rad)
-    return Scene(tuple(boxes), goal, p.grid_bounds_m, spawn)
+    features = (("tunnel_width_m", w), ("tunnel_length_m", ln), ("goal_depth_m", mouth - y),
+                ("goal_lateral_m", goal[0] - xc))
+    return Scene(tuple(boxes), goal, p.grid_bounds_m, spawn, features=tuple((k, float(v)) for k, v in features))
 
+
+GAP_FEATURES = ("tunnel_width_m", "tunnel_length_m", "goal_depth_m", "goal_lateral_m")
+"""What a Gap-env layout records about itself: the tunnel's width and length, the goal's depth from the tunnel mouth
+and its lateral offset from the tunnel's centre line (m)."""
 
 GAP_TEST = dict(tunnel_width_m=(0.30, 0.45), tunnel_length_m=(0.8, 1.2), goal_depth_m=(0.55, 0.75),
                 goal_lateral_m=(-0.05, 0.05))
