@@ -1,17 +1,21 @@
 """Minutes to the Gap-env result: the clamp two-stage protocol from scratch to 0.05 m, per seed, timed.
 
-    python experiments/bench/time_to_result.py [--seeds 0 1] [--with-speed-rows] [--out experiments/bench/time_to_result.json]
+    python experiments/bench/time_to_result.py [--seeds 0 1] [--protocol one-run|two-runs] [--with-speed-rows]
 
-Stage 1 (`agent=ppo_fast env=gap reward=clamp adr=fixed budget=compare`) trains at 0.5 m until the last `--window`
+`--protocol one-run` (default): the command a user runs, `python -m wbc.run env=gap reward=clamp seed=N`
+(`protocol=learn`: both stages in one run, switched by its `take_off` trigger), stopped once the last `--window`
+finished training episodes were all at 0.05 m and succeed >= `--final-success` (80 %), or at `--stage2-frames`.
+
+`--protocol two-runs`: how Table II's committed runs were made. Stage 1 (`agent=ppo_fast env=gap reward=clamp adr=fixed budget=compare`) trains at 0.5 m until the last `--window`
 finished training episodes succeed >= `--stage1-success` (90 %); stage 2 (`+experiment=gap_adr_finetune`, forked from
 stage 1) runs the tolerance ADR until the last `--window` episodes were all at 0.05 m and succeed >= `--final-success`
 (80 %). Each stage is a `wbc.run` process in `--runs-dir`, watched through its `episodes.csv` and stopped with SIGTERM
 (it checkpoints and exits 75) when its goal is met, or at its frame cap. Minutes are wall time of both processes,
 start to exit. Measure alone on the machine: a training beside it halves what it gets.
 
-JSON: {"cpu", "machine", "seeds": [{"seed", "minutes", "frames", "final_tolerance", "train_success",
-"stage1": {...}, "stage2": {...}}], "median_minutes"}; `train_success` is the success of the last 10 % of stage 2's
-training episodes at the final tolerance. `--with-speed-rows` also runs `wbc_vs_sb3.py` and `env_step.py` first and
+JSON: {"cpu", "machine", "protocol", "seeds": [{"seed", "minutes", "frames", "final_tolerance", "train_success",
+"stage1": {...}, "stage2": {...}}], "median_minutes"} (one-run: "run" instead of the stages); `train_success` is the
+success of the last 10 % of the (last stage's) training episodes at the final tolerance. `--with-speed-rows` also runs `wbc_vs_sb3.py` and `env_step.py` first and
 stores their JSON under "speed", so that one command gives every speed figure of a session.
 """
 
@@ -117,11 +121,12 @@ def speed_rows() -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    ap.add_argument("--protocol", choices=("one-run", "two-runs"), default="one-run")
     ap.add_argument("--window", type=int, default=200, help="training episodes the goals are judged on")
     ap.add_argument("--stage1-success", type=float, default=0.9)
     ap.add_argument("--final-success", type=float, default=0.8)
     ap.add_argument("--stage1-frames", type=int, default=6_000_000, help="stage 1's cap")
-    ap.add_argument("--stage2-frames", type=int, default=20_000_000, help="stage 2's cap")
+    ap.add_argument("--stage2-frames", type=int, default=20_000_000, help="stage 2's cap (one-run: the run's cap)")
     ap.add_argument("--runs-dir", type=Path, default=ROOT / "outputs" / "time_to_result")
     ap.add_argument("--poll-s", type=float, default=5.0)
     ap.add_argument("--with-speed-rows", action="store_true")
@@ -133,16 +138,27 @@ def main() -> None:
     sys.path.insert(0, str(ROOT))
     from wbc.runlog import cpu_model, machine_record
 
-    payload: dict = {"cpu": cpu_model(), "machine": machine_record(), "protocol": {
-        "stage1": "protocol=paper agent=ppo_fast env=gap reward=clamp adr=fixed budget=compare",
-        "stage2": "+experiment=gap_adr_finetune fork=<stage 1>", "window": args.window,
-        "stage1_success": args.stage1_success, "final_success": args.final_success, "extra": args.extra}}
+    one_run = ["env=gap", "reward=clamp"]  # protocol=learn, the default
+    protocol = {"name": args.protocol, "one_run": " ".join(one_run),
+                "stage1": "protocol=paper agent=ppo_fast env=gap reward=clamp adr=fixed budget=compare",
+                "stage2": "+experiment=gap_adr_finetune fork=<stage 1>", "window": args.window,
+                "stage1_success": args.stage1_success, "final_success": args.final_success, "extra": args.extra}
+    payload: dict = {"cpu": cpu_model(), "machine": machine_record(), "protocol": protocol}
     if args.with_speed_rows:
         payload["speed"] = speed_rows()
     seeds = []
     for seed in args.seeds:
         base = args.runs_dir / f"s{seed}"
         base.mkdir(parents=True, exist_ok=False)  # a fresh directory: the figures are from scratch
+        if args.protocol == "one-run":
+            run = run_stage([*one_run, f"seed={seed}", f"budget.frames={args.stage2_frames}", *args.extra],
+                            base / "run", args.window, args.final_success, FINAL_TOLERANCE_M, args.poll_s)
+            row = {"seed": seed, "minutes": run["minutes"], "frames": run["frames"],
+                   "final_tolerance": run["final_tolerance"], "train_success": train_success(base / "run"),
+                   "reached": run["goal_met"], "run": run}
+            print(json.dumps({k: v for k, v in row.items() if k != "run"}), flush=True)
+            seeds.append(row)
+            continue
         s1 = run_stage(["protocol=paper", "agent=ppo_fast", "env=gap", "reward=clamp", "adr=fixed", "budget=compare",
                         f"seed={seed}", f"budget.frames={args.stage1_frames}", *args.extra], base / "stage1", args.window,
                        args.stage1_success, None, args.poll_s)

@@ -41,17 +41,22 @@ def test_goals_judge_the_last_window_and_the_tolerance(tmp_path):
 
 
 @pytest.mark.slow
-def test_both_stages_run_and_the_json_is_written(tmp_path):
+@pytest.mark.parametrize("protocol", ["two-runs", "one-run"])
+def test_the_protocol_runs_and_the_json_is_written(tmp_path, protocol):
     out = tmp_path / "ttr.json"
     extra = ["budget.num_workers=1", "budget.sims_per_worker=2", "budget.steps_per_sim=64", "budget.epochs=1",
-             "budget.minibatches=1"]
+             "budget.minibatches=1", "evaluation.envs=[]"]
     p = subprocess.run([sys.executable, str(ROOT / "experiments" / "bench" / "time_to_result.py"), "--seeds", "3",
-                        "--stage1-frames", "128", "--stage2-frames", "128", "--runs-dir", str(tmp_path / "runs"),
-                        "--poll-s", "0.5", "--out", str(out), "--extra", *extra],
+                        "--protocol", protocol, "--stage1-frames", "128", "--stage2-frames", "128",
+                        "--runs-dir", str(tmp_path / "runs"), "--poll-s", "0.5", "--out", str(out), "--extra", *extra],
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stdout + p.stderr
     r = json.loads(out.read_text())
     (seed,) = r["seeds"]
     assert seed["seed"] == 3 and not seed["reached"]  # 128 frames: the goals cannot be met, the caps end both
-    assert seed["stage1"]["frames"] == 128 and seed["frames"] == 256 and seed["final_tolerance"] == 0.5
+    assert seed["final_tolerance"] == 0.5 and r["protocol"]["name"] == protocol
+    if protocol == "two-runs":
+        assert seed["stage1"]["frames"] == 128 and seed["frames"] == 256
+    else:
+        assert seed["run"]["frames"] == seed["frames"] == 128
     assert r["cpu"] and r["median_minutes"] == seed["minutes"] > 0
