@@ -1,0 +1,6 @@
+- +experiment=table1_scan_e4
+- reward=clamp
+- seed=1
+- agent.lr=1e-4
+- progress=false
+- budget.learner_threads=1
