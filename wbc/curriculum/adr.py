@@ -60,7 +60,22 @@ class SuccessBuffers:
             b.extend(float(x) for x in v)
 
 
-class LevelCurriculum(SuccessBuffers):
+class ParamTerm:
+    """A curriculum over one env parameter (`param`, its current `value`)."""
+
+    param: str
+    value: float
+
+    def env_values(self) -> dict[str, float]:
+        """The env parameters it sets now (pushed to every sim after each iteration)."""
+        return {self.param: self.value}
+
+    def agent_values(self) -> dict[str, float]:
+        """The learner settings it puts in force (only a stage trigger has any)."""
+        return {}
+
+
+class LevelCurriculum(SuccessBuffers, ParamTerm):
     """One env parameter moved between `start` and `end` in `steps` steps by the success-rate rule."""
 
     kind = "levels"
@@ -121,7 +136,7 @@ class LevelCurriculum(SuccessBuffers):
         self.calls = int(state.get("calls", 0))
 
 
-class LinearSchedule:
+class LinearSchedule(ParamTerm):
     """One env parameter as a function of the frame count (the reference's `-cl param:start:end:begin:steps`)."""
 
     kind = "linear"

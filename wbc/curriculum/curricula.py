@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 from typing import Callable
 
-from wbc.curriculum.adr import StageTrigger, Term, ToleranceADR, build_curricula
+from wbc.curriculum.adr import Term, ToleranceADR, build_curricula
 from wbc.curriculum.starts import StartCurriculum
 
 log = logging.getLogger("wbc.curriculum")
@@ -46,30 +46,22 @@ class Curricula:
         call("set_tolerance", self.adr.tolerance)
         if self.starts.enabled:
             call("set_start_fraction", self.starts.fraction)
-        for param, value in self._env_values():
-            call("set_param", param, value)
-
-    def _env_values(self) -> list[tuple[str, float]]:
-        out = []
         for c in self.terms:
-            if isinstance(c, StageTrigger):
-                out += list(c.env_values().items())
-            else:
-                out.append((c.param, c.value))
-        return out
+            for param, value in c.env_values().items():
+                call("set_param", param, value)
 
     def sim_cfg(self, sim_cfg):
         """The sims' config with the terms' current values (the first episodes start under them)."""
-        for param, value in self._env_values():
-            sim_cfg = sim_cfg.with_param(param, value)
+        for c in self.terms:
+            for param, value in c.env_values().items():
+                sim_cfg = sim_cfg.with_param(param, value)
         return sim_cfg
 
     def agent_values(self) -> dict[str, float]:
         """The learner settings in force ({"lr": .., "entropy_coef": ..}): those of every fired stage trigger."""
         out: dict[str, float] = {}
         for c in self.terms:
-            if isinstance(c, StageTrigger):
-                out.update(c.agent_values())
+            out.update(c.agent_values())
         return out
 
     def row(self) -> dict:
