@@ -164,7 +164,7 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
     for name, t in plain.get("curriculum", {}).get("terms", {}).items():
         try:  # each curriculum's parameter exists for this env, and both ends (a trigger's values) are allowed
             pairs = ([(t["param"], v) for v in (t["start"], t["end"])] if t["kind"] != "trigger" else
-                     [(k, v) for k, v in t["set"].items() if not k.startswith("agent.")])
+                     [(k, v) for k, v in t["set"].items() if k not in schema.AGENT_PARAMS])
             for param, v in pairs:
                 sims.with_param(param, v)
         except ValueError as e:
