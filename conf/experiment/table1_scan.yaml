@@ -13,6 +13,9 @@ defaults:
 
 budget:
   frames: 30000000
+agent:             # the preset's update, as these runs were started (protocol=learn now takes 4 epochs at lr 1e-4)
+  epochs: 10
+  lr: 2.5e-4
 
 resume: auto
 logger:
