@@ -69,6 +69,7 @@ def test_the_default_protocol_is_the_one_that_learns_here_per_env():
     assert corridor["curriculum"]["terms"] == {} and corridor["adr"]["after"] is None
     assert corridor["agent"]["entropy_coef"] == 5e-4 and corridor["evaluation"]["envs"] == ["corridor"]
     assert corridor["budget"]["frames"] == 30_000_000
+    assert (corridor["agent"]["epochs"], corridor["agent"]["lr"]) == (4, 1e-4)  # the scan net's smaller update
     smoke = OmegaConf.to_container(make(["budget=smoke"]), resolve=True)["budget"]
     assert (smoke["name"], smoke["frames"]) == ("smoke", 2048)  # a budget on the command line wins whole
     for exp in options("experiment"):
@@ -133,3 +134,29 @@ def test_cli_help_and_cfg_job():
     p = subprocess.run([sys.executable, "-m", "wbc.run", "--cfg", "job", "reward=baseline"], capture_output=True,
                        text=True, timeout=120)
     assert p.returncode == 0 and "joint_limit: -20.0" in p.stdout
+
+
+def test_randomised_tunnels_draw_layouts_around_both_gap_envs():
+    """env=gap_random (issue 24, beyond the paper): its ranges contain Gap-env-train's tunnel and goal and
+    Gap-env-test's ranges, its layouts spread over them, and its runs are evaluated on Table II's two cells."""
+    import numpy as np
+
+    from wbc.envs.config import WBCEnvCfg
+    from wbc.sim import scenes
+
+    cfg = OmegaConf.to_container(make(["env=gap_random"]), resolve=True)
+    assert cfg["evaluation"]["envs"] == ["gap", "gap_test"] and cfg["adr"]["after"] == "take_off"
+    p = WBCEnvCfg.from_config(cfg["env"], cfg["reward"]).scene_params
+    train, test = scenes.GapParams(), scenes.GapParams(**scenes.GAP_TEST)
+    train_depth = (train.tunnel_y0_m + train.tunnel_length_m[0] - scenes.GOAL_Y_BASE_M - train.goal_train_depth_m[1],
+                   train.tunnel_y0_m + train.tunnel_length_m[0] - scenes.GOAL_Y_BASE_M - train.goal_train_depth_m[0])
+    for name, lo, hi in (("tunnel_width_m", *train.tunnel_width_m), ("tunnel_length_m", *train.tunnel_length_m),
+                         ("goal_lateral_m", *train.goal_lateral_m), ("goal_depth_m", *train_depth)):
+        r, t = getattr(p, name), getattr(test, name)
+        assert r[0] <= min(lo, t[0]) and r[1] >= max(hi, t[1]), name
+    feats = [dict(scenes.gap(np.random.default_rng(seed), p).features) for seed in range(200)]
+    for name, (lo, hi) in (("tunnel_width_m", p.tunnel_width_m), ("tunnel_length_m", p.tunnel_length_m),
+                           ("goal_depth_m", p.goal_depth_m)):
+        v = np.array([f[name] for f in feats])
+        assert v.min() >= lo - 1e-9 and v.max() <= hi + 1e-9, name
+        assert v.min() < lo + 0.1 * (hi - lo) and v.max() > hi - 0.1 * (hi - lo), name

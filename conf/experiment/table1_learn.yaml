@@ -8,6 +8,7 @@
 #   python experiments/tables.py table1 experiments/results/table1_learn --label '{reward} (learn)'
 defaults:
   - override /env: corridor
+  - override /protocol: learn
 
 resume: auto
 logger:
