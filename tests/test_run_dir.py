@@ -142,13 +142,16 @@ def test_evaluation_refuses_duplicate_tolerances_and_caps_its_workers(tmp_path, 
     assert started == [2]  # one process per job, not 64
 
 
-@pytest.mark.parametrize("workers", [1, 2])
-def test_a_resumed_run_equals_the_uninterrupted_one_bit_for_bit(tmp_path, workers):
+@pytest.mark.parametrize("layout", ["one", "two", "prefetch"])
+def test_a_resumed_run_equals_the_uninterrupted_one_bit_for_bit(tmp_path, layout):
     """The checkpoint carries the sims' generators and mid-episode states and each worker's torch generator
     (checkpoints/latest.sims.pkl), so stopping at iteration 3 and resuming gives the same metrics (every column but
-    the timers) and the same episodes as running 6 iterations at once, in one process or with two workers."""
+    the timers) and the same episodes as running 6 iterations at once: in one process, with two workers, or with
+    the prefetch worker (whose batch in flight at the checkpoint is collected again)."""
+    workers = 2 if layout == "two" else 1
     common = ["env.timeout_s=3.0",  # episodes of 75 steps: several end on each side of the resume
-              f"budget.num_workers={workers}", f"budget.sims_per_worker={4 // workers}"]
+              f"budget.num_workers={workers}", f"budget.sims_per_worker={4 // workers}",
+              f"budget.prefetch={layout == 'prefetch'}"]
     whole, parts = tmp_path / "whole", tmp_path / "parts"
     assert wbc_run(whole, "budget.frames=3072", *common).returncode == 0
     assert wbc_run(parts, "budget.frames=1536", *common).returncode == 0

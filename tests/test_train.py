@@ -58,6 +58,20 @@ def test_two_workers_use_the_multiprocess_collector(tmp_path):
     assert float(r[-1]["adr/tolerance"]) < 5.0
 
 
+def test_prefetch_logs_the_curriculum_values_each_batch_was_collected_under(tmp_path):
+    """budget.prefetch=true: batch k+1 is collected while the learner updates on batch k, so an ADR decision
+    reaches the sims one batch later; the logged tolerance is still the one each batch's episodes ended under."""
+    d = tmp_path / "run"
+    run(d, "budget.prefetch=true", "budget.frames=2048", "logger=csv", "env.timeout_s=2.0",
+        "adr.tolerance_start_m=5.0", "adr.tolerance_end_m=1.0", "adr.steps=4")
+    r = rows(d)
+    assert int(r[-1]["frames"]) == 2048
+    checked = [x for x in r if x["train/episode_tolerance"]]
+    for x in checked:
+        assert float(x["train/episode_tolerance"]) == pytest.approx(float(x["adr/tolerance"]))
+    assert len({x["adr/tolerance"] for x in checked}) >= 2  # the ADR moved during the run
+
+
 def test_sigkill_then_resume_continues_to_the_same_budget(tmp_path):
     d = tmp_path / "run"
     args = [sys.executable, "-m", "wbc.run", *SMOKE, "budget.frames=4096", "logger=csv", "checkpoint_every=2",

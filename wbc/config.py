@@ -195,6 +195,9 @@ class BudgetCfg:
     minibatches: Optional[int] = None
     eval_episodes: int = 100
     learner_threads: Optional[int] = None  # intra-op threads during the PPO update; null: torch_threads
+    # collect the next batch in a worker process during the update (num_workers 1; the policy lags one update;
+    # wbc.envs.prefetch, docs/training.md "Prefetch")
+    prefetch: bool = False
 
 
 @dataclass
@@ -343,6 +346,9 @@ def check(cfg) -> str | None:
         return f"pretrain.tolerance_m={cfg.pretrain.tolerance_m} must be > 0 or null"
     if (msg := _check_curricula(cfg)) is not None:
         return msg
+    if cfg.budget.prefetch and cfg.budget.num_workers != 1:
+        return (f"budget.prefetch=true needs budget.num_workers=1 (got {cfg.budget.num_workers}): the prefetch worker "
+                f"is the one collector process")
     batch = cfg.budget.num_workers * cfg.budget.sims_per_worker * cfg.budget.steps_per_sim
     minibatches = cfg.budget.minibatches or cfg.agent.minibatches
     if batch % minibatches:

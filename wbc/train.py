@@ -30,6 +30,7 @@ from wbc.curriculum.curricula import Curricula
 from wbc.demos import record_library
 from wbc.envs.batched import make_batched_env, make_worker_env
 from wbc.envs.config import WBCEnvCfg
+from wbc.envs.prefetch import PrefetchCollector
 from wbc.envs.wbc_env import TERMINATIONS
 from wbc.runlog import (CHECKPOINT_VERSION, CheckpointError, ForeignCheckpointError, RunLock, RunLog,
                         load_checkpoint, load_sim_state, machine_record, newest_valid_checkpoint)
@@ -55,11 +56,16 @@ def pick_device(name: str) -> torch.device:
 
 
 def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed: int,
-               sim_cfg: WBCEnvCfg | None = None):
-    """The collector over the budget's workers; `sim_cfg`: the sims' config if already built (else from `cfg`)."""
+               sim_cfg: WBCEnvCfg | None = None, tag=None):
+    """The collector over the budget's workers; `sim_cfg`: the sims' config if already built (else from `cfg`).
+    `budget.prefetch`: the one batched env in a worker process that collects the next batch during the update
+    (wbc.envs.prefetch; it stops with the trainer's budget, so `total_frames` does not apply; `tag` labels each
+    job, wbc.envs.prefetch.PrefetchCollector)."""
     b = cfg["budget"]
-    factory = make_batched_env if b["num_workers"] == 1 else make_worker_env
+    factory = make_batched_env if b["num_workers"] == 1 and not b.get("prefetch") else make_worker_env
     make = partial(factory, cfg["env"]["id"], b["sims_per_worker"], sim_cfg or env_cfg(cfg))
+    if b.get("prefetch"):
+        return PrefetchCollector(make, policy, frames_per_batch, seed, threads=cfg.get("torch_threads", 1), tag=tag)
     # device="cpu": the policy, the sims and the batches all live there (a CUDA learner copies its weights into the
     # CPU policy); told so, TorchRL skips a device cast of the step's tensordict (+3-5 % collector frames/s, paired)
     common = dict(frames_per_batch=frames_per_batch, total_frames=total_frames, split_trajs=False,
@@ -77,7 +83,9 @@ def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed
 def _push(collector, num_workers: int, method: str, *args) -> None:
     """Call `method(*args)` on every sim in every worker before the next batch is collected (the ADR tolerance,
     the start curriculum's fraction, a curriculum's parameter)."""
-    if num_workers == 1:
+    if isinstance(collector, PrefetchCollector):
+        collector.env_call(method, *args)
+    elif num_workers == 1:
         getattr(collector.env, method)(*args)
     else:
         collector.map_fn(f"env.{method}", list_of_args=[args] * num_workers)
@@ -258,11 +266,11 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals, sim_cfg: WBCEnvCfg) -> 
     # endless (-1): the loop stops at the budget itself, so that the collector's sims are still open when the last
     # iteration's checkpoint records their state (TorchRL closes them on yielding its last batch)
     collector = _collector(cfg, learner.policy, sizes.frames_per_batch, -1,
-                           seed=cfg["seed"] + 1009 * iteration, sim_cfg=curricula.sim_cfg(sim_cfg))
+                           seed=cfg["seed"] + 1009 * iteration, sim_cfg=curricula.sim_cfg(sim_cfg), tag=curricula.row)
     stop.install()  # again: building the workers' env in this process (TorchRL's specs) turned them off
     push = partial(_push, collector, cfg["budget"]["num_workers"])
     curricula.push(push)
-    one_process = cfg["budget"]["num_workers"] == 1
+    one_process = cfg["budget"]["num_workers"] == 1 and not cfg["budget"].get("prefetch")
     if state is not None and cfg.get("resume"):
         exact = _continue_episodes(collector, run_dir, state, cfg["budget"]["num_workers"])
         if not exact and learner.reward_scaler is not None:
@@ -292,7 +300,8 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals, sim_cfg: WBCEnvCfg) -> 
             learn_s = t_learned - t_learn
             # ---------------------------------------------------------- curricula
             episode_stats, outcomes = _episode_metrics(batch.cpu(), term_names)
-            used = curricula.row()
+            # the values in force while the batch was collected (a prefetched batch: those when its job was sent)
+            used = collector.batch_tag if isinstance(collector, PrefetchCollector) else curricula.row()
             curricula.update(outcomes, frames)
             curricula.push(push)
             learner.set_agent_values(curricula.agent_values())  # a stage that fired applies from the next batch
@@ -328,7 +337,10 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals, sim_cfg: WBCEnvCfg) -> 
 
 def _sims_state(collector, one_process: bool) -> dict:
     """The sims' state for an exact resume: this process's batch, or every worker's batch and torch generator (the
-    workers are idle between batches: a synchronous collector sends them "continue" at the next iteration)."""
+    workers are idle between batches: a synchronous collector sends them "continue" at the next iteration), or the
+    prefetch worker's at the start of the job it is collecting, with that job."""
+    if isinstance(collector, PrefetchCollector):
+        return {"prefetch": {**collector.sims_state, "in_flight": collector.in_flight}}
     if one_process:
         return {"one": collector.env.sim_state()}
     return {"workers": collector.map_fn("env.sim_state"), "worker_rng": collector.map_fn("env.torch_rng_state")}
@@ -339,12 +351,18 @@ def _continue_episodes(collector, run_dir: Path, state: dict, num_workers: int) 
     torch generators (this process's; each worker's, which samples its actions) are where the checkpoint left
     them, so the run goes on as if never stopped."""
     sims = load_sim_state(run_dir, int(state["iteration"]))
-    one_process = num_workers == 1
-    if sims is None or ("one" in sims) != one_process or (not one_process and len(sims["workers"]) != num_workers):
+    prefetch = isinstance(collector, PrefetchCollector)
+    one_process = num_workers == 1 and not prefetch
+    layout = None if sims is None else "prefetch" if "prefetch" in sims else "one" if "one" in sims else "workers"
+    if layout != ("prefetch" if prefetch else "one" if one_process else "workers") or \
+            (layout == "workers" and len(sims["workers"]) != num_workers):
         log.info("resume: no sim state for iteration %d and this layout; every sim starts a fresh episode",
                  int(state["iteration"]))
         return False
-    if one_process:
+    if prefetch:  # the job in flight at the checkpoint is collected again, from the same sims
+        collector.load_sims_state(sims["prefetch"])
+        collector.resend(sims["prefetch"]["in_flight"])
+    elif one_process:
         obs = collector.env.load_sim_state(sims["one"])
         collector._carrier.set("observation", torch.from_numpy(obs))  # the observation the next action is chosen on
     else:

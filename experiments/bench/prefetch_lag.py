@@ -1,0 +1,100 @@
+"""What the prefetch worker's one-update policy lag costs in samples, and what it buys in time (issue 23 item 2).
+
+Trains the same configuration with `budget.prefetch=false` and `=true` for each seed (each run its own process,
+one after the other) and reports, per run, the frames at which the success rate over the last `--window` training
+episodes first reaches each `--levels` value ("never" if it does not), the success of the last 10 % of episodes,
+and the wall time and frames/s. Sample efficiency does not depend on the machine's load (the runs are seeded); the
+times do: read them only from a run with nothing else on the machine.
+
+    python experiments/bench/prefetch_lag.py [--seeds 0 1] [--config learn_check] [-- overrides...]
+    python experiments/bench/prefetch_lag.py --config gap_stage1 --seeds 0 1      # Gap-env stage 1, 3M frames
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from runio import read_rows  # noqa: E402
+
+from wbc.runlog import machine_record  # noqa: E402
+
+CONFIGS = {
+    # `make learn-check`'s configuration (conf/experiment/learn_check.yaml): 409,600 frames
+    "learn_check": ["+experiment=learn_check"],
+    # Gap-env stage 1 of the learning protocol: the fixed 0.5 m tolerance, 3M frames
+    "gap_stage1": ["protocol=paper", "agent=ppo_fast", "env=gap", "reward=clamp", "adr=fixed", "budget=compare",
+                   "logger=csv", "evaluation.envs=[]"],
+}
+
+
+def frames_to(episodes: list[dict], level: float, window: int) -> int | None:
+    """The frame at which the success over the last `window` episodes first reaches `level`."""
+    ok = [int(r["success"]) for r in episodes]
+    s = 0
+    for i, v in enumerate(ok):
+        s += v
+        if i >= window:
+            s -= ok[i - window]
+        if i + 1 >= window and s / window >= level:
+            return int(float(episodes[i]["frame"]))
+    return None
+
+
+def run_one(root: Path, config: str, seed: int, prefetch: bool, extra: list[str]) -> dict:
+    d = root / f"{config}-{'prefetch' if prefetch else 'sync'}-s{seed}"
+    cmd = [sys.executable, "-m", "wbc.run", *CONFIGS[config], f"seed={seed}", f"budget.prefetch={prefetch}",
+           "progress=false", "hydra.mode=RUN", f"hydra.run.dir={d}", *extra]
+    t = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    if p.returncode != 0:
+        raise SystemExit(f"error: {' '.join(cmd)} failed:\n{p.stderr[-2000:]}")
+    metrics = read_rows(d / "metrics.csv")
+    return {"seed": seed, "prefetch": prefetch, "run_dir": str(d), "wall_s": round(wall, 1),
+            "frames": int(metrics[-1]["frames"]),
+            "train_fps": round(statistics.median(float(r["time/fps"]) for r in metrics[1:]), 1),
+            "episodes": read_rows(d / "episodes.csv")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", choices=sorted(CONFIGS), default="learn_check")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    ap.add_argument("--levels", type=float, nargs="+", default=[0.5, 0.8, 0.9])
+    ap.add_argument("--window", type=int, default=200, help="training episodes per success rate")
+    ap.add_argument("--root", type=Path, default=Path("outputs/prefetch_lag"))
+    ap.add_argument("--out", type=Path, default=Path("experiments/bench/prefetch_lag.json"))
+    ap.add_argument("overrides", nargs="*", help="extra config overrides for every run")
+    args = ap.parse_args()
+    runs = []
+    for seed in args.seeds:
+        for prefetch in (False, True):
+            r = run_one(args.root, args.config, seed, prefetch, args.overrides)
+            eps = r.pop("episodes")
+            k = max(1, len(eps) // 10)
+            r["to"] = {f"{lv:g}": frames_to(eps, lv, args.window) for lv in args.levels}
+            r["last_10pct_success"] = round(sum(int(e["success"]) for e in eps[-k:]) / k, 4)
+            runs.append(r)
+            print(json.dumps(r), flush=True)
+    print(f"\n{args.config}: frames to the success over {args.window} episodes (never: -)")
+    print("| seed | mode | " + " | ".join(f"to {lv:g}" for lv in args.levels) + " | last 10 % | frames/s | wall s |")
+    print("|---|---|" + "---|" * len(args.levels) + "---|---|---|")
+    for r in runs:
+        cells = [f"{r['to'][f'{lv:g}']:,}" if r["to"][f"{lv:g}"] is not None else "-" for lv in args.levels]
+        print(f"| {r['seed']} | {'prefetch' if r['prefetch'] else 'sync'} | " + " | ".join(cells) +
+              f" | {r['last_10pct_success']:.2f} | {r['train_fps']:.0f} | {r['wall_s']:.0f} |")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({"machine": machine_record(), "config": args.config, "window": args.window,
+                                    "overrides": args.overrides, "runs": runs}, indent=1))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
