@@ -270,7 +270,7 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals, sim_cfg: WBCEnvCfg) -> 
     stop.install()  # again: building the workers' env in this process (TorchRL's specs) turned them off
     push = partial(_push, collector, cfg["budget"]["num_workers"])
     curricula.push(push)
-    one_process = cfg["budget"]["num_workers"] == 1 and not cfg["budget"].get("prefetch")
+    prefetch, one_process = isinstance(collector, PrefetchCollector), cfg["budget"]["num_workers"] == 1
     if state is not None and cfg.get("resume"):
         exact = _continue_episodes(collector, run_dir, state, cfg["budget"]["num_workers"])
         if not exact and learner.reward_scaler is not None:
@@ -300,8 +300,7 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals, sim_cfg: WBCEnvCfg) -> 
             learn_s = t_learned - t_learn
             # ---------------------------------------------------------- curricula
             episode_stats, outcomes = _episode_metrics(batch.cpu(), term_names)
-            # the values in force while the batch was collected (a prefetched batch: those when its job was sent)
-            used = collector.batch_tag if isinstance(collector, PrefetchCollector) else curricula.row()
+            used = collector.batch_tag if prefetch else curricula.row()  # the values it was collected under
             curricula.update(outcomes, frames)
             curricula.push(push)
             learner.set_agent_values(curricula.agent_values())  # a stage that fired applies from the next batch
