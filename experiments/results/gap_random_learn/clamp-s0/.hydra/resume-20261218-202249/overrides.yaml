@@ -1,0 +1,2 @@
+- resume=experiments/results/gap_random_learn/clamp-s0
+- progress=false
