@@ -62,7 +62,7 @@ def _collector(cfg: dict, policy, frames_per_batch: int, total_frames: int, seed
     (wbc.envs.prefetch; it stops with the trainer's budget, so `total_frames` does not apply; `tag` labels each
     job, wbc.envs.prefetch.PrefetchCollector)."""
     b = cfg["budget"]
-    factory = make_batched_env if b["num_workers"] == 1 and not b.get("prefetch") else make_worker_env
+    factory = make_batched_env if b["num_workers"] == 1 else make_worker_env
     make = partial(factory, cfg["env"]["id"], b["sims_per_worker"], sim_cfg or env_cfg(cfg))
     if b.get("prefetch"):
         return PrefetchCollector(make, policy, frames_per_batch, seed, threads=cfg.get("torch_threads", 1), tag=tag)
@@ -351,17 +351,15 @@ def _continue_episodes(collector, run_dir: Path, state: dict, num_workers: int) 
     them, so the run goes on as if never stopped."""
     sims = load_sim_state(run_dir, int(state["iteration"]))
     prefetch = isinstance(collector, PrefetchCollector)
-    one_process = num_workers == 1 and not prefetch
-    layout = None if sims is None else "prefetch" if "prefetch" in sims else "one" if "one" in sims else "workers"
-    if layout != ("prefetch" if prefetch else "one" if one_process else "workers") or \
-            (layout == "workers" and len(sims["workers"]) != num_workers):
+    layout = "prefetch" if prefetch else "one" if num_workers == 1 else "workers"
+    if sims is None or layout not in sims or (layout == "workers" and len(sims["workers"]) != num_workers):
         log.info("resume: no sim state for iteration %d and this layout; every sim starts a fresh episode",
                  int(state["iteration"]))
         return False
     if prefetch:  # the job in flight at the checkpoint is collected again, from the same sims
         collector.load_sims_state(sims["prefetch"])
         collector.resend(sims["prefetch"]["in_flight"])
-    elif one_process:
+    elif layout == "one":
         obs = collector.env.load_sim_state(sims["one"])
         collector._carrier.set("observation", torch.from_numpy(obs))  # the observation the next action is chosen on
     else:

@@ -35,7 +35,9 @@ def _snapshot(policy: torch.nn.Module) -> Weights:
 def _worker(conn, make_env: Callable, policy_bytes: bytes, frames_per_batch: int, seed: int,
             threads: int) -> None:
     """The worker's loop: one command at a time from the trainer ("collect", "load_state", "close")."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the trainer stops the worker itself, after its checkpoint
+    # a Ctrl-C or a cluster's SIGTERM reaches the whole process group: the trainer stops the worker itself, after
+    # its checkpoint (so `make_env` can be the trainer's own factory, `make_batched_env`)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     policy = pickle.loads(policy_bytes)
     torch.set_num_threads(threads)
@@ -103,7 +105,7 @@ class PrefetchCollector:
         self._weights: Weights = _snapshot(policy)
         self._calls: Calls = []
         self._resend: dict | None = None
-        self.in_flight: dict | None = None  # {"weights", "calls"} of the job being collected now
+        self.in_flight: dict | None = None  # {"weights", "calls", "tag"} of the job being collected now
         self.sims_state: dict | None = None  # the sims' state at that job's start (the end of the last batch)
         self.batch_tag: Any = None  # the tag of the job whose batch was yielded last
         self._tag = tag
