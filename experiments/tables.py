@@ -12,7 +12,9 @@ Each run directory of a sweep holds .hydra/config.yaml (reward, seed, budget) an
 after-training evaluation or `python -m wbc.evaluate`); `<sweep>/scripted/eval-<env>.json` holds the scripted
 controller. Rows: one per method (learned policies with sampled actions, the primary figure as in the reference
 code, and greedy actions), the scripted controller and the paper's published numbers. A cell is the mean success
-rate over seeds with its spread (sample std; min-max in the CSV). Runs without an eval file are listed as missing.
+rate over seeds with its spread (sample std; min-max in the CSV). Rows with two or more seeds also get the seeds' aggregate as rliable computes it: the mean and
+the interquartile mean, each with a 95 % stratified-bootstrap interval over runs (`seed_aggregate`; CSV columns
+mean_ci95_lo/hi, iqm, iqm_ci95_lo/hi). Runs without an eval file are listed as missing.
 
 `segments`: for every run of the directory (finished or not) the stretches of training in its segments.csv, each
 with its frames, iterations, summed iteration time, median frames/s and the machine and learner precision it ran
@@ -148,6 +150,36 @@ def _fmt(vals: list[float]) -> str:
     return f"{100 * m:.0f}% ± {100 * sd:.0f}" if len(vals) > 1 else f"{100 * m:.0f}%"
 
 
+BOOTSTRAP_REPS = 5000  # stratified-bootstrap resamples per cell (the intervals' ends move by < 1 point beyond this)
+
+
+def seed_aggregate(vals: list[float], reps: int = BOOTSTRAP_REPS, seed: int = 0) -> dict[str, float]:
+    """The seeds' mean and interquartile mean (rliable: the mean of the middle 50 % of runs, robust to one outlying
+    seed) of per-seed success rates, each with its 95 % stratified-bootstrap percentile interval over runs;
+    deterministic (fixed generator). With 3 seeds the IQM trims nothing (25 % of 3 runs rounds to 0) and equals the
+    mean; the intervals then span the seeds' spread, no narrower."""
+    import warnings
+
+    import numpy as np
+    with warnings.catch_warnings():  # rliable hands arch a RandomState, which arch has deprecated
+        warnings.simplefilter("ignore", FutureWarning)
+        from rliable import library as rly
+        from rliable import metrics
+
+        scores = np.asarray(vals, dtype=np.float64).reshape(-1, 1)  # runs x tasks (one cell = one task)
+        point, ci = rly.get_interval_estimates(
+            {"cell": scores}, lambda s: np.array([metrics.aggregate_mean(s), metrics.aggregate_iqm(s)]),
+            reps=reps, random_state=np.random.RandomState(seed))
+    (mean, iqm), (lo, hi) = point["cell"], ci["cell"]
+    return {"mean": float(mean), "mean_ci95": [float(lo[0]), float(hi[0])], "iqm": float(iqm),
+            "iqm_ci95": [float(lo[1]), float(hi[1])]}
+
+
+def _fmt_aggregate(a: dict[str, float]) -> str:
+    return (f"{100 * a['mean']:.0f}% [{100 * a['mean_ci95'][0]:.0f}, {100 * a['mean_ci95'][1]:.0f}] · "
+            f"IQM {100 * a['iqm']:.0f}% [{100 * a['iqm_ci95'][0]:.0f}, {100 * a['iqm_ci95'][1]:.0f}]")
+
+
 def build(kind: str, sweep: Path, method_label: str | None = None) -> tuple[str, list[dict], dict]:
     """`method_label`: the method column's format for learned rows, with {reward}, {agent}, {budget} and {frames_m}
     (default: `{reward}` for the paper's agent, `{reward} ({agent})` for others)."""
@@ -161,7 +193,7 @@ def build(kind: str, sweep: Path, method_label: str | None = None) -> tuple[str,
         tol = min((t for r in runs for e in r["evals"].values() for t in e["tolerances"]), default=0.05)
         columns = [("gap", f"{tol:g}"), ("gap_test", f"{tol:g}")]
         headers = [f"Gap-env-train ({tol:g} m)", f"Gap-env-test ({tol:g} m)"]
-    rows_md, rows_csv = [], []
+    rows_md, rows_csv, rows_agg = [], [], []
     # one row pair per (reward, agent): the paper's agent is plain `clamp`, others `clamp (<agent>)`
     groups = sorted({(r["reward"], r["agent"]) for r in runs}, key=lambda g: (g[0], g[1] != "ppo", g[1])) \
         or [("baseline", "ppo"), ("clamp", "ppo")]
@@ -177,11 +209,14 @@ def build(kind: str, sweep: Path, method_label: str | None = None) -> tuple[str,
             cells = _cells(kind, [r["evals"] for r in mine], mode, columns)
             seeds = sorted(r["seed"] for r in mine)
             rows_md.append([label] + [_fmt(v) for v in cells] + [str(len(seeds))])
-            for (env, tol), v in zip(columns, cells):
+            aggs = [seed_aggregate(v) if len(v) > 1 else None for v in cells]
+            if mode == "sampled" and any(aggs):
+                rows_agg.append([label] + [_fmt_aggregate(a) if a else "–" for a in aggs] + [str(len(seeds))])
+            for (env, tol), v, a in zip(columns, cells, aggs):
                 rows_csv.append({"method": label, "env": env, "tolerance_m": tol, "n_seeds": len(v),
                                  "mean": statistics.mean(v) if v else "", "std": statistics.stdev(v) if len(v) > 1
                                  else "", "min": min(v) if v else "", "max": max(v) if v else "",
-                                 "seeds": " ".join(map(str, seeds))})
+                                 **_aggregate_columns(a), "seeds": " ".join(map(str, seeds))})
     scripted = {}
     for f in sorted((sweep / "scripted").glob("eval-*.json")) if (sweep / "scripted").is_dir() else []:
         e = json.loads(f.read_text())
@@ -191,7 +226,7 @@ def build(kind: str, sweep: Path, method_label: str | None = None) -> tuple[str,
         rows_md.append(["scripted"] + [_fmt(v) for v in cells] + ["–"])
         for (env, tol), v in zip(columns, cells):
             rows_csv.append({"method": "scripted", "env": env, "tolerance_m": tol, "n_seeds": "", "mean": v[0] if v
-                             else "", "std": "", "min": "", "max": "", "seeds": ""})
+                             else "", "std": "", "min": "", "max": "", **_aggregate_columns(None), "seeds": ""})
     else:
         missing.append("scripted: no scripted/eval-*.json")
     for reward in ("baseline", "clamp"):
@@ -202,7 +237,8 @@ def build(kind: str, sweep: Path, method_label: str | None = None) -> tuple[str,
                                                   for v in vals] + ["–"])
         for (env, tol), v in zip(columns, vals):
             rows_csv.append({"method": f"paper ({reward})", "env": env, "tolerance_m": tol, "n_seeds": "",
-                             "mean": "fail" if v is None else v, "std": "", "min": "", "max": "", "seeds": ""})
+                             "mean": "fail" if v is None else v, "std": "", "min": "", "max": "",
+                             **_aggregate_columns(None), "seeds": ""})
     budgets = sorted({r["budget"] for r in runs}) or ["?"]
     frames = sorted({r["frames"] for r in runs})
     n_seeds = max((len([r for r in runs if r["reward"] == w]) for w in ("baseline", "clamp")), default=0)
@@ -216,12 +252,25 @@ def build(kind: str, sweep: Path, method_label: str | None = None) -> tuple[str,
     md = [f"**{caption}**", "", "| method | " + " | ".join(headers) + " | seeds |",
           "|---|" + "---|" * (len(headers) + 1)]
     md += ["| " + " | ".join(r) + " |" for r in rows_md]
+    if rows_agg:
+        md += ["", "Aggregate over seeds (sampled actions): the mean and the interquartile mean (rliable) of the "
+                   "seeds' success rates, each with its 95 % stratified-bootstrap interval over runs "
+                   f"({BOOTSTRAP_REPS:,} resamples):", "",
+               "| method | " + " | ".join(headers) + " | seeds |", "|---|" + "---|" * (len(headers) + 1)]
+        md += ["| " + " | ".join(r) + " |" for r in rows_agg]
     if runs:
         md += _per_run(runs, columns, headers)
     if missing:
         md += ["", "Missing or failed runs:"] + [f"- {m}" for m in missing]
     info = {"budgets": budgets, "frames": frames, "seeds": n_seeds, "missing": missing}
     return "\n".join(md) + "\n", rows_csv, info
+
+
+def _aggregate_columns(a: dict[str, float] | None) -> dict:
+    keys = ("mean_ci95_lo", "mean_ci95_hi", "iqm", "iqm_ci95_lo", "iqm_ci95_hi")
+    if a is None:
+        return dict.fromkeys(keys, "")
+    return dict(zip(keys, (*a["mean_ci95"], a["iqm"], *a["iqm_ci95"])))
 
 
 def _runs_with(sweep: Path, name: str) -> Iterator[tuple[Path, list[dict], list[dict]]]:

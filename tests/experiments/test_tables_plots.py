@@ -47,6 +47,17 @@ def test_table2_rows_means_and_missing(tmp_path):
     assert any("baseline-s1" in m for m in info["missing"]) and any("scripted" in m for m in info["missing"])
     clamp_gap = next(r for r in rows if r["method"] == "clamp" and r["env"] == "gap")
     assert clamp_gap["mean"] == pytest.approx(0.7) and clamp_gap["min"] == 0.6 and clamp_gap["n_seeds"] == 2
+    # the seeds' aggregate (rliable): two seeds resampled with replacement -> the interval is their range
+    assert "| clamp | 70% [60, 80] · IQM 70% [60, 80] | 50% [40, 60] · IQM 50% [40, 60] | 2 |" in md
+    assert clamp_gap["mean_ci95_lo"] == pytest.approx(0.6) and clamp_gap["iqm_ci95_hi"] == pytest.approx(0.8)
+    assert next(r for r in rows if r["method"] == "baseline")["iqm"] == ""  # one seed: no aggregate
+
+
+def test_seed_aggregate_iqm_trims_the_outer_quarters():
+    a = tables.seed_aggregate([0.0, 0.5, 0.6, 1.0], reps=2000)
+    assert a["mean"] == pytest.approx(0.525) and a["iqm"] == pytest.approx(0.55)  # the middle two runs
+    assert a["mean_ci95"][0] < a["mean"] < a["mean_ci95"][1] and 0.0 <= a["iqm_ci95"][0] < a["iqm_ci95"][1] <= 1.0
+    assert tables.seed_aggregate([0.0, 0.5, 0.6, 1.0], reps=2000) == a  # a fixed generator: the same table twice
 
 
 def test_table1_columns_follow_the_tolerances(tmp_path):
