@@ -1,4 +1,5 @@
-"""Reading run directories for experiments/: one CSV reader and one binning of rows into windows of frames.
+"""Reading run directories for experiments/: one CSV reader, one binning of rows into windows of frames, and the
+frame at which a training success rate first reaches a level.
 
     rows = read_rows(run / "episodes.csv")                 # [] if the file is missing
     for lo, hi, part in frame_windows(rows, 250_000):      # episodes with lo < frame <= hi
@@ -37,3 +38,17 @@ def frame_windows(rows: list[dict], width: float, key: str = "frame", end: float
         hi = min(hi, top)
         yield int(lo), int(hi), [r for r in rows if r.get(key) not in (None, "") and lo < float(r[key]) <= hi]
         lo = hi
+
+
+def frames_to(episodes: list[dict], level: float, window: int) -> int | None:
+    """The frame at which the success rate over the last `window` finished episodes (episodes.csv rows, in the
+    order they ended) first reaches `level`; None if it never does."""
+    ok = [int(r["success"] in ("1", "1.0", "True", "true")) for r in episodes]
+    s = 0
+    for i, v in enumerate(ok):
+        s += v
+        if i >= window:
+            s -= ok[i - window]
+        if i + 1 >= window and s / window >= level:
+            return int(float(episodes[i]["frame"]))
+    return None

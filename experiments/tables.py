@@ -7,14 +7,15 @@
     python experiments/tables.py windows experiments/results/paper_protocol    [--step 3e6] [--out ...]
     python experiments/tables.py evals experiments/results/paper_protocol      [--out experiments/results]
     python experiments/tables.py resumes experiments/results/paper_protocol    [--step 3e5] [--out ...]
+    python experiments/tables.py ablation experiments/results/ablation         [--out experiments/results]
 
 Each run directory of a sweep holds .hydra/config.yaml (reward, seed, budget) and eval-<env>.json (from training's
 after-training evaluation or `python -m wbc.evaluate`); `<sweep>/scripted/eval-<env>.json` holds the scripted
 controller. Rows: one per method (learned policies with sampled actions, the primary figure as in the reference
 code, and greedy actions), the scripted controller and the paper's published numbers. A cell is the mean success
-rate over seeds with its spread (sample std; min-max in the CSV). Rows with two or more seeds also get the seeds' aggregate as rliable computes it: the mean and
-the interquartile mean, each with a 95 % stratified-bootstrap interval over runs (`seed_aggregate`; CSV columns
-mean_ci95_lo/hi, iqm, iqm_ci95_lo/hi). Runs without an eval file are listed as missing.
+rate over seeds with its spread (sample std; min-max in the CSV). Rows with two or more seeds also get the seeds'
+aggregate as rliable computes it: the mean and the interquartile mean, each with a 95 % stratified-bootstrap
+interval over runs (`seed_aggregate`; CSV columns mean_ci95_lo/hi, iqm, iqm_ci95_lo/hi). Runs without an eval file are listed as missing.
 
 `segments`: for every run of the directory (finished or not) the stretches of training in its segments.csv, each
 with its frames, iterations, summed iteration time, median frames/s and the machine and learner precision it ran
@@ -28,6 +29,10 @@ the window's end. The per-window tables of experiments/results/paper_protocol/RE
 `evals`: every evaluation file of the directory's runs (and of `scripted/`), in full: per env and action mode the
 success rate at each evaluated tolerance with its 95 % Wilson interval, how the episodes ended and the mean final
 end-effector-to-goal distance of the unsuccessful ones, with the checkpoint's frames.
+
+`ablation`: the sweep of conf/experiment/ablation.yaml, one row per setting moved back to the paper's value: frames
+to 50 % and 90 % training success over 200 episodes per seed and their median, and what the row changed (read off
+the runs' configs).
 
 `resumes`: for every resume of a run (segments.csv), how the episodes of the `--step` frames before and after it
 ended, their total-variation distance, and the same distance at the run's other boundaries for comparison. A resume
@@ -46,7 +51,7 @@ from pathlib import Path
 
 import yaml
 from omegaconf import OmegaConf
-from runio import frame_windows, read_rows
+from runio import frame_windows, frames_to, read_rows
 
 from wbc.paper import PAPER, PAPER_BUDGET
 from wbc.runlog import iteration_seconds, paused_seconds
@@ -161,15 +166,22 @@ def seed_aggregate(vals: list[float], reps: int = BOOTSTRAP_REPS, seed: int = 0)
     import warnings
 
     import numpy as np
-    with warnings.catch_warnings():  # rliable hands arch a RandomState, which arch has deprecated
-        warnings.simplefilter("ignore", FutureWarning)
-        from rliable import library as rly
-        from rliable import metrics
+    # rliable 1.2's StratifiedBootstrap draws its resamples from numpy's global generator (np.random.choice), not
+    # from the `random_state` it is handed: the global one is seeded here and put back as it was afterwards
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():  # rliable hands arch a RandomState, which arch has deprecated
+            warnings.simplefilter("ignore", FutureWarning)
+            from rliable import library as rly
+            from rliable import metrics
 
-        scores = np.asarray(vals, dtype=np.float64).reshape(-1, 1)  # runs x tasks (one cell = one task)
-        point, ci = rly.get_interval_estimates(
-            {"cell": scores}, lambda s: np.array([metrics.aggregate_mean(s), metrics.aggregate_iqm(s)]),
-            reps=reps, random_state=np.random.RandomState(seed))
+            scores = np.asarray(vals, dtype=np.float64).reshape(-1, 1)  # runs x tasks (one cell = one task)
+            point, ci = rly.get_interval_estimates(
+                {"cell": scores}, lambda s: np.array([metrics.aggregate_mean(s), metrics.aggregate_iqm(s)]),
+                reps=reps, random_state=np.random.RandomState(seed))
+    finally:
+        np.random.set_state(saved)
     (mean, iqm), (lo, hi) = point["cell"], ci["cell"]
     return {"mean": float(mean), "mean_ci95": [float(lo[0]), float(hi[0])], "iqm": float(iqm),
             "iqm_ci95": [float(lo[1]), float(hi[1])]}
@@ -368,6 +380,87 @@ def windows_table(sweep: Path, step: float) -> tuple[str, list[dict]]:
     return "\n".join(lines) + "\n", rows
 
 
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _ablation_row(d: Path) -> str:
+    """The run's `ablate` choice (Hydra's record of the composition), else its directory's name before `-s<seed>`."""
+    hydra_yaml = d / ".hydra" / "hydra.yaml"
+    if hydra_yaml.is_file():
+        choice = (yaml.safe_load(hydra_yaml.read_text()) or {}).get("hydra", {}).get("runtime", {}) \
+            .get("choices", {}).get("ablate")
+        if choice:
+            return str(choice)
+    return d.name.rsplit("-s", 1)[0]
+
+
+def ablation_table(sweep: Path, levels: tuple[float, ...] = (0.5, 0.9), window: int = 200) -> tuple[str, list[dict]]:
+    """Markdown and per-run rows of the ablation sweep (conf/experiment/ablation.yaml): for each row (the preset,
+    `none`, and each setting moved back to the paper's value) and seed, the frames at which the success over the last
+    `window` training episodes first reaches each level; a run that never reached a level within its full budget
+    counts as "never", one stopped short of it as "not yet". What a row changes is read off the runs' configs: the
+    agent keys whose values differ from the `none` row's."""
+    runs = []
+    for d in sorted(p for p in sweep.iterdir() if (p / ".hydra" / "config.yaml").is_file()):
+        eps, its = read_rows(d / "episodes.csv"), [r for r in read_rows(d / "metrics.csv") if r.get("frames")]
+        if not its:
+            continue
+        cfg = OmegaConf.to_container(OmegaConf.load(d / ".hydra" / "config.yaml"), resolve=True)
+        frames, target = int(its[-1]["frames"]), int(cfg["budget"]["frames"])
+        k = max(1, len(eps) // 10)
+        runs.append({"row": _ablation_row(d), "run": d.name, "seed": cfg["seed"], "frames": frames,
+                     "target_frames": target, "finished": frames >= target, "agent": _flat(cfg["agent"]),
+                     **{f"to_{lv:g}": frames_to(eps, lv, window) for lv in levels},
+                     "last_10pct_success": sum(int(e["success"]) for e in eps[-k:]) / k if eps else None,
+                     "median_fps": statistics.median(float(r["time/fps"]) for r in its[1:]) if len(its) > 1 else None})
+    ref = next((r["agent"] for r in runs if r["row"] == "none"), None)
+    order = {name: i for i, name in enumerate(ABLATIONS)}
+    names = sorted({r["row"] for r in runs}, key=lambda n: (order.get(n, len(order)), n))
+
+    def cell(r: dict, lv: float) -> str:
+        v = r[f"to_{lv:g}"]
+        if v is not None:
+            return f"{v / 1e6:.2f}M"
+        return "never" if r["finished"] else f"not yet ({r['frames'] / 1e6:.2f}M)"
+
+    def median(mine: list[dict], lv: float) -> str:
+        vals = [r[f"to_{lv:g}"] for r in mine]
+        if any(v is None and not r["finished"] for v, r in zip(vals, mine)):
+            return "–"
+        m = statistics.median([float("inf") if v is None else v for v in vals])
+        return "never" if m == float("inf") else f"{m / 1e6:.2f}M"
+
+    lines = [f"# Which settings matter: `python experiments/tables.py ablation {sweep}`", "",
+             f"Frames to {' and '.join(f'{100 * lv:g} %' for lv in levels)} success over the last {window} training "
+             "episodes (Gap-env, clamp, fixed 0.5 m), per seed, and the median over seeds (never = not within the "
+             "run's frames, counted as infinite; a run stopped short of its budget: not yet). Last 10 %: the success "
+             "of the last tenth of a run's training episodes.", "",
+             "| row | changes | seeds | " + " | ".join(f"to {100 * lv:g} % (median)" for lv in levels) + " | " +
+             " | ".join(f"to {100 * lv:g} % per seed" for lv in levels) + " | last 10 % per seed |",
+             "|---|---|---|" + "---|" * (2 * len(levels) + 1)]
+    for name in names:
+        mine = sorted((r for r in runs if r["row"] == name), key=lambda r: r["seed"])
+        changed = "–" if ref is None or name == "none" else ", ".join(
+            f"{k}: {ref.get(k)} -> {v}" for k, v in sorted(mine[0]["agent"].items()) if ref.get(k) != v) or "nothing"
+        last = " / ".join("-" if r["last_10pct_success"] is None else f"{100 * r['last_10pct_success']:.0f}%"
+                          for r in mine)
+        lines.append(f"| {name} | {changed} | {', '.join(str(r['seed']) for r in mine)} | " +
+                     " | ".join(median(mine, lv) for lv in levels) + " | " +
+                     " | ".join(" / ".join(cell(r, lv) for r in mine) for lv in levels) + f" | {last} |")
+    rows = [{k: v for k, v in r.items() if k != "agent"} for r in runs]
+    return "\n".join(lines) + "\n", rows
+
+
+# the ablation sweep's rows in the order of conf/experiment/ablation.yaml (others follow, by name)
+ABLATIONS = ("none", "obs_norm", "reward_norm", "gamma", "gae_lambda", "epochs", "net", "init", "lr_schedule")
+
 ENDINGS = ("success", "collision", "joint_limit", "timeout")
 
 
@@ -509,7 +602,7 @@ def evals_table(sweep: Path) -> tuple[str, list[dict]]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("kind", choices=["table1", "table2", "segments", "windows", "evals", "resumes"])
+    ap.add_argument("kind", choices=["table1", "table2", "segments", "windows", "evals", "resumes", "ablation"])
     ap.add_argument("sweep", type=Path)
     ap.add_argument("--out", type=Path, default=Path("experiments/results"))
     ap.add_argument("--label", default=None,
@@ -529,7 +622,12 @@ def main() -> None:
         args.step = 3e5 if args.kind == "resumes" else 3e6
     if args.step <= 0:
         ap.error(f"--step {args.step:g}: must be a positive number of frames")
-    if args.kind == "evals":
+    if args.kind == "ablation":
+        md, rows = ablation_table(args.sweep)
+        if not rows:
+            ap.error(f"no run under {args.sweep} has a .hydra/config.yaml and iterations in its metrics.csv")
+        name = f"ablation_{args.sweep.name}"
+    elif args.kind == "evals":
         md, rows = evals_table(args.sweep)
         if not rows:
             ap.error(f"no run under {args.sweep} has an eval-*.json")

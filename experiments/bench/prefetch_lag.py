@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from runio import read_rows  # noqa: E402
+from runio import frames_to, read_rows  # noqa: E402
 
 from wbc.runlog import machine_record  # noqa: E402
 
@@ -32,19 +32,6 @@ CONFIGS = {
     "gap_stage1": ["protocol=paper", "agent=ppo_fast", "env=gap", "reward=clamp", "adr=fixed", "budget=compare",
                    "logger=csv", "evaluation.envs=[]"],
 }
-
-
-def frames_to(episodes: list[dict], level: float, window: int) -> int | None:
-    """The frame at which the success over the last `window` episodes first reaches `level`."""
-    ok = [int(r["success"]) for r in episodes]
-    s = 0
-    for i, v in enumerate(ok):
-        s += v
-        if i >= window:
-            s -= ok[i - window]
-        if i + 1 >= window and s / window >= level:
-            return int(float(episodes[i]["frame"]))
-    return None
 
 
 def run_one(root: Path, config: str, seed: int, prefetch: bool, extra: list[str]) -> dict:

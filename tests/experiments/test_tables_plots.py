@@ -2,6 +2,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -57,7 +58,11 @@ def test_seed_aggregate_iqm_trims_the_outer_quarters():
     a = tables.seed_aggregate([0.0, 0.5, 0.6, 1.0], reps=2000)
     assert a["mean"] == pytest.approx(0.525) and a["iqm"] == pytest.approx(0.55)  # the middle two runs
     assert a["mean_ci95"][0] < a["mean"] < a["mean_ci95"][1] and 0.0 <= a["iqm_ci95"][0] < a["iqm_ci95"][1] <= 1.0
+    np.random.seed(1)
+    before = np.random.random()
+    np.random.seed(1)
     assert tables.seed_aggregate([0.0, 0.5, 0.6, 1.0], reps=2000) == a  # a fixed generator: the same table twice
+    assert np.random.random() == before  # numpy's global generator is left as it was
 
 
 def test_table1_columns_follow_the_tolerances(tmp_path):
@@ -251,3 +256,38 @@ def test_frame_windows_one_binning_for_every_table():
     assert [(lo, hi) for lo, hi, _ in runio.frame_windows(rows, 1000, end=2050, join_tail=0.1)] == [(0, 1000),
                                                                                                    (1000, 2050)]
     assert runio.read_rows(Path("/nonexistent/metrics.csv")) == []
+
+
+def _ablation_run(sweep: Path, row: str, seed: int, successes: list[int], frames: int, target: int, gamma=0.99):
+    d = sweep / f"{row}-s{seed}"
+    (d / ".hydra").mkdir(parents=True)
+    (d / ".hydra" / "config.yaml").write_text(yaml.safe_dump(
+        {"seed": seed, "budget": {"name": "compare", "frames": target}, "agent": {"name": "ppo_fast", "gamma": gamma}}))
+    (d / ".hydra" / "hydra.yaml").write_text(yaml.safe_dump({"hydra": {"runtime": {"choices": {"ablate": row}}}}))
+    (d / "episodes.csv").write_text("frame,success\n" + "".join(f"{100_000 * (i + 1)},{s}\n"
+                                                                for i, s in enumerate(successes)))
+    (d / "metrics.csv").write_text(f"iteration,frames,time/fps\n1,{frames // 2},100\n2,{frames},120\n")
+
+
+def test_ablation_table_frames_to_each_level_and_what_a_row_changed(tmp_path):
+    sweep = tmp_path / "ablation"
+    # window 4: 50 % first at the 4th episode (frame 400) for [0,1,0,1,...], 90 % never in a finished run
+    m = 1_000_000
+    _ablation_run(sweep, "none", 0, [0, 1, 0, 1] * 3, 2 * m, 2 * m)
+    _ablation_run(sweep, "none", 1, [0, 0, 1, 1, 1, 1, 1, 1], 2 * m, 2 * m)
+    _ablation_run(sweep, "gamma", 0, [0] * 8, 2 * m, 2 * m, gamma=0.999)
+    _ablation_run(sweep, "gamma", 1, [0] * 4, m, 2 * m, gamma=0.999)  # stopped short of its budget
+    md, rows = tables.ablation_table(sweep, levels=(0.5, 0.9), window=4)
+    lines = {ln.split(" | ")[0].lstrip("| "): ln for ln in md.splitlines() if ln.startswith("| ")}
+    run = {r["run"]: r for r in rows}
+    # seed 0: 2 of the first 4 episodes (frame 0.4M); seed 1: the 4th episode is its 2nd success (0.4M), and 4 of
+    # 4 at the 6th (0.6M)
+    assert run["none-s0"]["to_0.5"] == 400_000 and run["none-s1"]["to_0.5"] == 400_000
+    assert run["none-s0"]["to_0.9"] is None and run["none-s1"]["to_0.9"] == 600_000
+    none_row = lines["none"].split(" | ")
+    assert none_row[1] == "–" and none_row[3] == "0.40M" and none_row[5] == "0.40M / 0.40M"
+    assert none_row[4] == "never" and none_row[6] == "never / 0.60M"  # median of (never, 0.6M): infinite
+    assert none_row[7] == "100% / 100% |"  # the last tenth of 12 and of 8 episodes: the last one, a success
+    gamma_row = lines["gamma"].split(" | ")
+    assert gamma_row[1] == "gamma: 0.99 -> 0.999"
+    assert gamma_row[3] == "–" and gamma_row[5] == "never / not yet (1.00M)"  # an unfinished seed: no median yet
