@@ -132,3 +132,39 @@ def test_compiled_kernel_equals_the_numpy_slab_test():
         want = _numpy_slab(origins[i], dirs[i], boxes[i, :k], 0.1, 5.0)
         np.testing.assert_array_equal(got[i], want)
     assert (got < 5.0).sum() > 500  # many rays hit something
+
+
+def test_sensor_beams_cast_box_by_box_over_each_span_equal_the_numpy_slab_test():
+    """With real sensors (201 beams sharing an origin, angles increasing) cast_rays takes the angular-span path over
+    Corridor-like box counts; it must give the slab test's exact numbers, also for origins inside or on a box, boxes
+    behind the sensor, spans across +-pi, and a sensor whose beams are not ordered (the per-ray fallback)."""
+    from wbc.sim.lidar import SECTOR_MIN_RAYS, cast_rays
+
+    rng = np.random.default_rng(11)
+    n, beams = 40, 201
+    fov = 2.0944 * 200 / 201
+    counts = rng.integers(9, 30, n)
+    boxes = np.full((n, counts.max(), 4), 1e6)
+    origins = np.empty((n, 2 * beams, 2))
+    dirs = np.empty((n, 2 * beams, 2))
+    for i, k in enumerate(counts):
+        lo = rng.uniform(-5, 5, (k, 2))
+        boxes[i, :k] = np.hstack([lo, lo + rng.uniform(0.02, 3.0, (k, 2))])
+        for s in range(2):  # front and rear sensor, headings anywhere (spans then cross +-pi somewhere)
+            o = rng.uniform(-3, 3, 2)
+            if i % 5 == 0 and s == 0:
+                o = boxes[i, 0, :2] + 0.5 * (boxes[i, 0, 2:] - boxes[i, 0, :2])  # inside a box
+            if i % 5 == 1 and s == 0:
+                o = np.array([boxes[i, 0, 0], boxes[i, 0, 1] + 0.01])  # on a box's edge
+            head = rng.uniform(-np.pi, np.pi) + s * np.pi
+            ang = head + np.linspace(-fov, fov, beams)
+            if i % 7 == 3 and s == 1:
+                ang = rng.permutation(ang)  # not ordered: ray by ray
+            origins[i, s * beams:(s + 1) * beams] = o
+            dirs[i, s * beams:(s + 1) * beams] = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    dirs[2, 0:3] = (1.0, 0.0)  # axis-parallel beams inside an ordered sensor: three equal angles -> fallback there
+    got = cast_rays(origins, dirs, boxes, counts, 0.1, 5.0)
+    for i, k in enumerate(counts):
+        want = _numpy_slab(origins[i], dirs[i], boxes[i, :k], 0.1, 5.0)
+        np.testing.assert_array_equal(got[i], want)
+    assert beams >= SECTOR_MIN_RAYS and (got < 5.0).sum() > 0.3 * got.size and (got == 0.1).sum() > beams

@@ -52,28 +52,108 @@ BROAD_PHASE_MIN_BOXES = 8
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
+def _slab(boxes, i, m, ox, oy, ix, iy, r_min, r_max, best):  # pragma: no cover - compiled
+    """`best` lowered to the entry distance of one ray into box m of sim i, where it enters within [r_min, r_max];
+    both paths use it, so that they give the same bits."""
+    ax = (boxes[i, m, 0] - ox) * ix
+    bx = (boxes[i, m, 2] - ox) * ix
+    ay = (boxes[i, m, 1] - oy) * iy
+    by = (boxes[i, m, 3] - oy) * iy
+    tnear = max(max(min(ax, bx), min(ay, by)), r_min)
+    tfar = min(max(ax, bx), max(ay, by))
+    if tnear <= tfar and tnear <= r_max and tnear < best:
+        return tnear
+    return best
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
 def _first_hit(boxes, i, idx, k, ox, oy, dx, dy, r_min, r_max):  # pragma: no cover - compiled
     """The slab test of one ray against boxes idx[:k] of sim i (idx None: boxes 0..k-1)."""
     ix = 1.0 / (dx if dx != 0.0 else 1e-300)
     iy = 1.0 / (dy if dy != 0.0 else 1e-300)
     best = r_max
     for q in range(k):
-        m = q if idx is None else idx[q]
-        ax = (boxes[i, m, 0] - ox) * ix
-        bx = (boxes[i, m, 2] - ox) * ix
-        ay = (boxes[i, m, 1] - oy) * iy
-        by = (boxes[i, m, 3] - oy) * iy
-        tnear = max(max(min(ax, bx), min(ay, by)), r_min)
-        tfar = min(max(ax, bx), max(ay, by))
-        if tnear <= tfar and tnear <= r_max and tnear < best:
-            best = tnear
+        best = _slab(boxes, i, q if idx is None else idx[q], ox, oy, ix, iy, r_min, r_max, best)
     return best
+
+
+# a sensor with at least this many beams, whose beam directions turn monotonically, is cast box by box over the
+# beams inside each box's angular span (below, or for unordered beams, ray by ray against every box within reach)
+SECTOR_MIN_RAYS = 16
+_SECTOR_EPS = 1e-6  # each box's span is widened by this much (pseudo-angle units): a beam grazing a corner is tested
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pseudo_angle(x, y):  # pragma: no cover - compiled
+    """The "diamond angle" of direction (x, y): in [0, 4), increasing with the angle, p(-v) = p(v) + 2 (mod 4), no
+    trigonometry. Only orders directions; spans and comparisons below are all made in these units."""
+    if y >= 0.0:
+        return y / (x + y) if x >= 0.0 else 1.0 - x / (y - x)
+    return 2.0 - y / (-x - y) if x < 0.0 else 3.0 + x / (x - y)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _cyc(a):  # pragma: no cover - compiled
+    """a in [0, 4)."""
+    while a >= 4.0:
+        a -= 4.0
+    while a < 0.0:
+        a += 4.0
+    return a
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _half(a):  # pragma: no cover - compiled
+    """a in (-2, 2]: a pseudo-angle difference, signed."""
+    while a > 2.0:
+        a -= 4.0
+    while a <= -2.0:
+        a += 4.0
+    return a
+
+
+@numba.njit(cache=True, nogil=True)
+def _cast_sector(boxes, i, near, k, origins, j0, j1, ref, rel, inv, r_min, r_max, out):  # pragma: no cover - compiled
+    """Rays j0..j1-1 of sim i (one origin; `rel` [j1 - j0] their directions' pseudo-angles relative to the first
+    ray's, `ref`, increasing; `inv` [j1 - j0, 2] the reciprocals of their direction components) against boxes near[:k]: each box is tested only on the rays within its angular span as seen from
+    the origin (a convex box seen from outside spans less than pi; from inside or on its boundary, every ray).
+    The spans' ends are found by binary search, so the cost is the rays each box covers, not rays x boxes."""
+    ox, oy = origins[i, j0, 0], origins[i, j0, 1]
+    g = j1 - j0
+    for j in range(j0, j1):
+        out[i, j] = r_max
+    for q in range(k):
+        m = near[q]
+        x0, y0, x1, y1 = boxes[i, m, 0], boxes[i, m, 1], boxes[i, m, 2], boxes[i, m, 3]
+        lo, hi = 0.0, 0.0
+        if x0 <= ox <= x1 and y0 <= oy <= y1:
+            lo_j, hi_j = 0, g
+            spans = 1
+        else:
+            c = _pseudo_angle(0.5 * (x0 + x1) - ox, 0.5 * (y0 + y1) - oy)
+            d0 = _half(_pseudo_angle(x0 - ox, y0 - oy) - c)
+            d1 = _half(_pseudo_angle(x1 - ox, y0 - oy) - c)
+            d2 = _half(_pseudo_angle(x0 - ox, y1 - oy) - c)
+            d3 = _half(_pseudo_angle(x1 - ox, y1 - oy) - c)
+            base = _cyc(c - ref)
+            lo = base + min(min(d0, d1), min(d2, d3)) - _SECTOR_EPS
+            hi = base + max(max(d0, d1), max(d2, d3)) + _SECTOR_EPS
+            spans = 3
+        for t in range(spans):
+            if spans == 3:  # the span, and its copies one turn either side (it may cross +-pi)
+                shift = (t - 1) * 4.0
+                lo_j = np.searchsorted(rel, lo + shift, side="left")
+                hi_j = np.searchsorted(rel, hi + shift, side="right")
+            for j in range(lo_j, hi_j):
+                out[i, j0 + j] = _slab(boxes, i, m, ox, oy, inv[j, 0], inv[j, 1], r_min, r_max, out[i, j0 + j])
 
 
 @numba.njit(cache=True, nogil=True)
 def _cast_kernel(origins, dirs, boxes, counts, r_min, r_max, out):  # pragma: no cover - compiled
     n, rays = dirs.shape[0], dirs.shape[1]
     near = np.empty(boxes.shape[1], dtype=np.int64)  # the boxes within reach of the current origin
+    rel = np.empty(rays)
+    inv = np.empty((rays, 2))
     reach2 = (r_max + 1e-6) * (r_max + 1e-6)
     for i in range(n):
         if counts[i] <= BROAD_PHASE_MIN_BOXES:  # a few boxes (Gap-env): testing them all is cheaper
@@ -81,23 +161,39 @@ def _cast_kernel(origins, dirs, boxes, counts, r_min, r_max, out):  # pragma: no
                 out[i, j] = _first_hit(boxes, i, None, counts[i], origins[i, j, 0], origins[i, j, 1],
                                        dirs[i, j, 0], dirs[i, j, 1], r_min, r_max)
             continue
-        k = 0
-        px, py = np.inf, np.inf
-        for j in range(rays):
-            ox, oy = origins[i, j, 0], origins[i, j, 1]
-            if ox != px or oy != py:
-                # broad phase, once per sensor (its beams share an origin): a box farther than r_max from the
-                # origin cannot be entered within r_max (the slab entry distance is at least the point-box
-                # distance), so only the others are tested; the margin keeps rounding from dropping a grazing box
-                px, py = ox, oy
-                k = 0
-                for m in range(counts[i]):
-                    ddx = max(boxes[i, m, 0] - ox, 0.0, ox - boxes[i, m, 2])
-                    ddy = max(boxes[i, m, 1] - oy, 0.0, oy - boxes[i, m, 3])
-                    if ddx * ddx + ddy * ddy <= reach2:
-                        near[k] = m
-                        k += 1
-            out[i, j] = _first_hit(boxes, i, near, k, ox, oy, dirs[i, j, 0], dirs[i, j, 1], r_min, r_max)
+        j0 = 0
+        while j0 < rays:  # one sensor at a time: a run of rays with one origin
+            ox, oy = origins[i, j0, 0], origins[i, j0, 1]
+            j1 = j0 + 1
+            while j1 < rays and origins[i, j1, 0] == ox and origins[i, j1, 1] == oy:
+                j1 += 1
+            # broad phase: a box farther than r_max from the origin cannot be entered within r_max (the slab
+            # entry distance is at least the point-box distance); the margin keeps rounding from dropping a
+            # grazing box
+            k = 0
+            for m in range(counts[i]):
+                ddx = max(boxes[i, m, 0] - ox, 0.0, ox - boxes[i, m, 2])
+                ddy = max(boxes[i, m, 1] - oy, 0.0, oy - boxes[i, m, 3])
+                if ddx * ddx + ddy * ddy <= reach2:
+                    near[k] = m
+                    k += 1
+            ordered = j1 - j0 >= SECTOR_MIN_RAYS
+            if ordered:  # each beam's direction relative to the first, in [0, 4): must increase along the sensor
+                ref = _pseudo_angle(dirs[i, j0, 0], dirs[i, j0, 1])
+                for j in range(j0, j1):
+                    dx, dy = dirs[i, j, 0], dirs[i, j, 1]
+                    inv[j - j0, 0] = 1.0 / (dx if dx != 0.0 else 1e-300)
+                    inv[j - j0, 1] = 1.0 / (dy if dy != 0.0 else 1e-300)
+                    rel[j - j0] = _cyc(_pseudo_angle(dx, dy) - ref)
+                    if j > j0 and rel[j - j0] <= rel[j - j0 - 1]:
+                        ordered = False
+                        break
+            if ordered:
+                _cast_sector(boxes, i, near, k, origins, j0, j1, ref, rel[:j1 - j0], inv, r_min, r_max, out)
+            else:
+                for j in range(j0, j1):
+                    out[i, j] = _first_hit(boxes, i, near, k, ox, oy, dirs[i, j, 0], dirs[i, j, 1], r_min, r_max)
+            j0 = j1
 
 
 def cast_rays(origins: np.ndarray, dirs: np.ndarray, boxes_2d: np.ndarray, counts: np.ndarray, r_min: float,
@@ -106,7 +202,10 @@ def cast_rays(origins: np.ndarray, dirs: np.ndarray, boxes_2d: np.ndarray, count
     `counts[i]` boxes (`boxes_2d` [n, M, 4] as xmin, ymin, xmax, ymax) hit within [r_min, r_max], by the slab
     method; [n, N], r_max where nothing is hit, r_min for a ray starting inside a box. Compiled: one pass over the
     rays without the [n, N, M] temporaries a numpy version needs (40x slower on Corridor-env's ~25 boxes;
-    tests/sim/test_lidar.py keeps that version as the kernel's oracle)."""
+    tests/sim/test_lidar.py keeps that version as the kernel's oracle). In a sim with more than
+    BROAD_PHASE_MIN_BOXES boxes each sensor (a run of rays with one origin) tests only the boxes within reach, and
+    where its beams turn monotonically each such box only on the beams inside its angular span (half the kernel's
+    time on Corridor-env: experiments/bench/lidar_kernel.py); every path computes the same bits."""
     out = np.empty(dirs.shape[:2])
     _cast_kernel(np.ascontiguousarray(origins, dtype=np.float64), np.ascontiguousarray(dirs, dtype=np.float64),
                  np.ascontiguousarray(boxes_2d, dtype=np.float64), np.ascontiguousarray(counts, dtype=np.int64),
