@@ -46,6 +46,7 @@ BAD = [  # (override, text the one-line error must contain)
     ("reward.weights.time=nan", "reward.weights.time=nan"),
     ("adr.tolerance_end_m=0.9", "adr.tolerance_end_m"),
     ("adr.grow_at=0.9", "adr.grow_at"),
+    ("adr.retreat=sometimes", "adr.retreat='sometimes'"),
     ("adr.tolerance_start_m=nan", "adr.tolerance_start_m=nan"),
     ("budget.frames=0", "budget.frames=0"),
     ("budget.sims_per_worker=0", "budget.sims_per_worker"),

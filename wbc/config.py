@@ -15,7 +15,7 @@ from typing import Any, Dict, List, Optional
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
-from wbc.curriculum.adr import AGENT_PARAMS
+from wbc.curriculum.adr import AGENT_PARAMS, RETREAT_RULES
 from wbc.envs.config import NoiseCfg, WBCEnvCfg, default_of, hydra_schema
 from wbc.envs.config import RewardCfg as EnvRewardCfg
 from wbc.sim.lidar import LidarParams
@@ -73,6 +73,7 @@ class AdrCfg:
     window: int = 5
     update_every: int = 1
     after: Optional[str] = None  # a curriculum term the ADR waits for (it acts once that term is done)
+    retreat: str = "once"  # once (the paper: grow back one step only right after a shrink) | always (every low window)
 
 
 @dataclass
@@ -88,6 +89,7 @@ class CurriculumTermCfg:
     steps: int = 10  # levels: steps from start to end; linear: equal jumps (0: smooth)
     advance_at: float = 0.63  # levels: step towards `end` at this success rate; trigger: fire at it
     retreat_at: float = 0.10
+    retreat: str = "once"  # levels: once (step back only right after an advance, the paper's rule) | always
     window: int = 5
     update_every: int = 1
     after: Optional[str] = None  # levels / trigger: act only once this curriculum ("start", "tolerance", a term) is done
@@ -313,6 +315,8 @@ def check(cfg) -> str | None:
                 f"{cfg.adr.tolerance_start_m}")
     if cfg.adr.grow_at >= cfg.adr.shrink_at:
         return f"adr.grow_at={cfg.adr.grow_at} must be < adr.shrink_at={cfg.adr.shrink_at}"
+    if cfg.adr.retreat not in RETREAT_RULES:
+        return f"adr.retreat={cfg.adr.retreat!r} not in {RETREAT_RULES}"
     if cfg.agent.lr_schedule not in ("piecewise", "constant"):
         return f"agent.lr_schedule={cfg.agent.lr_schedule!r} not in (piecewise, constant)"
     from wbc.agent.models import INITS, NETS, OBS_NORMS
@@ -404,6 +408,8 @@ def _check_curricula(cfg) -> str | None:
                     return f"{key}.{k}={getattr(t, k)} must be >= 1"
             if not 0.0 <= t.retreat_at < t.advance_at <= 1.0:
                 return f"{key}: need 0 <= retreat_at ({t.retreat_at}) < advance_at ({t.advance_at}) <= 1"
+            if t.retreat not in RETREAT_RULES:
+                return f"{key}.retreat={t.retreat!r} not in {RETREAT_RULES}"
         elif t.kind == "linear":
             if t.after is not None:
                 return f"{key}.after: a linear schedule follows the frame count, not another curriculum"

@@ -34,7 +34,8 @@ EXIT_INTERRUPTED = 75
 # keys a resuming call may change; everything else comes from the stored config
 RESUME_OVERRIDABLE = ("budget.frames", "progress", "checkpoint_every", "checkpoint_keep", "torch_threads",
                       "budget.learner_threads", "budget.prefetch", "evaluation.envs", "evaluation.tolerances",
-                      "evaluation.workers", "budget.eval_episodes")
+                      "evaluation.workers", "budget.eval_episodes",
+                      "adr.retreat")  # a stuck run can be given the rule that walks the tolerance back
 
 
 def _overridden(key: str) -> bool:

@@ -35,6 +35,23 @@ def test_grows_back_only_after_a_shrink():
     assert adr.tolerance == pytest.approx(0.5)
 
 
+def test_retreat_always_walks_back_at_every_low_window_up_to_the_start():
+    adr = ToleranceADR(num_sims=4, window=1, retreat="always")
+    for _ in range(3):
+        adr.update(outcomes(4, 1.0))
+    assert adr.tolerance == pytest.approx(0.446)
+    adr.update(outcomes(4, 0.0))
+    adr.update(outcomes(4, 0.0))  # the paper's rule would stop after the first step back
+    assert adr.tolerance == pytest.approx(0.482)
+    adr.update(outcomes(4, 0.5))  # between the thresholds: stays
+    assert adr.tolerance == pytest.approx(0.482)
+    for _ in range(3):
+        adr.update(outcomes(4, 0.0))
+    assert adr.tolerance == pytest.approx(0.5)  # never past the start
+    with pytest.raises(ValueError, match="retreat"):
+        ToleranceADR(retreat="sometimes")
+
+
 def test_success_rate_is_mean_of_per_sim_windows():
     adr = ToleranceADR(num_sims=2, window=5)
     adr.record([(0, True)] * 5 + [(1, False)] * 4 + [(1, True)])

@@ -10,7 +10,9 @@ value moves from `start` towards `end` in `steps` equal steps. Each sim keeps a 
 episode outcomes; the success rate is the mean over sims of their buffer means. Once per iteration (or every
 `update_every` iterations): at >= `advance_at` the value takes one step towards `end` (and that is remembered); at
 <= `retreat_at`, and only if a step is remembered, it goes one step back and the memory is cleared. The goal-tolerance
-ADR is the instance `ToleranceADR` (0.5 -> 0.05 m in 25 steps at 0.63 / 0.10).
+ADR is the instance `ToleranceADR` (0.5 -> 0.05 m in 25 steps at 0.63 / 0.10). `retreat="always"` (beyond the paper)
+drops the memory condition: every decision at <= `retreat_at` steps back, so a policy that stops succeeding is
+walked back to easier values until it succeeds again.
 
 `LinearSchedule` is the reference training script's `-cl param:start:end:begin:steps`: the value goes linearly from
 `start` (until frame `begin_frames`) to `end` (at `begin_frames + span_frames`), in `steps` equal jumps (0: smoothly).
@@ -75,6 +77,12 @@ class ParamTerm:
         return {}
 
 
+# when a `levels` curriculum steps back at `retreat_at`: "once" right after each advance (SPEC §6, the paper's rule:
+# one step back per step forward), "always" at every decision whose rate is that low (beyond the paper: a policy
+# that stops succeeding gets an easier value back, step by step, down to the start)
+RETREAT_RULES = ("once", "always")
+
+
 class LevelCurriculum(SuccessBuffers, ParamTerm):
     """One env parameter moved between `start` and `end` in `steps` steps by the success-rate rule."""
 
@@ -82,7 +90,9 @@ class LevelCurriculum(SuccessBuffers, ParamTerm):
 
     def __init__(self, name: str, param: str, start: float, end: float, steps: int = 10, advance_at: float = 0.63,
                  retreat_at: float = 0.10, window: int = 5, num_sims: int = 1, enabled: bool = True,
-                 update_every: int = 1, after: str | None = None) -> None:
+                 update_every: int = 1, after: str | None = None, retreat: str = "once") -> None:
+        if retreat not in RETREAT_RULES:
+            raise ValueError(f"curriculum {name}: retreat={retreat!r} not in {RETREAT_RULES}")
         if steps < 1 or window < 1 or num_sims < 1 or update_every < 1:
             raise ValueError(f"curriculum {name}: steps ({steps}), window ({window}), num_sims ({num_sims}) and "
                              f"update_every ({update_every}) must be >= 1")
@@ -96,6 +106,7 @@ class LevelCurriculum(SuccessBuffers, ParamTerm):
         self.advance_at, self.retreat_at, self.window = float(advance_at), float(retreat_at), int(window)
         self.enabled = bool(enabled)
         self.update_every = int(update_every)
+        self.retreat = retreat
         self.calls = 0
         self.value = self.start
         self.last_adaption = False
@@ -120,7 +131,7 @@ class LevelCurriculum(SuccessBuffers, ParamTerm):
         if rate >= self.advance_at:
             self._move(+1)
             self.last_adaption = True
-        elif rate <= self.retreat_at and self.last_adaption:
+        elif rate <= self.retreat_at and (self.last_adaption or self.retreat == "always"):
             self._move(-1)
             self.last_adaption = False
         return self.value
@@ -238,7 +249,7 @@ class ToleranceADR(LevelCurriculum):
 
     def __init__(self, start_m: float = 0.5, end_m: float = 0.05, steps: int = 25, shrink_at: float = 0.63,
                  grow_at: float = 0.10, window: int = 5, num_sims: int = 1, enabled: bool = True,
-                 update_every: int = 1, after: str | None = None) -> None:
+                 update_every: int = 1, after: str | None = None, retreat: str = "once") -> None:
         if not (start_m > 0 and end_m > 0):
             raise ValueError(f"adr: tolerances must be positive (start {start_m}, end {end_m})")
         if end_m > start_m:
@@ -248,7 +259,7 @@ class ToleranceADR(LevelCurriculum):
         if not 0.0 <= grow_at < shrink_at <= 1.0:
             raise ValueError(f"adr: need 0 <= grow_at ({grow_at}) < shrink_at ({shrink_at}) <= 1")
         super().__init__("tolerance", "tolerance_m", start_m, end_m, steps, shrink_at, grow_at, window, num_sims,
-                         enabled, update_every, after)
+                         enabled, update_every, after, retreat)
 
     # the ADR's own names for the general fields
     tolerance = property(lambda self: self.value, lambda self, v: setattr(self, "value", v))
@@ -277,7 +288,7 @@ def build_curricula(terms: dict, num_sims: int) -> list[Term]:
         if t["kind"] == "levels":
             out.append(LevelCurriculum(name, t["param"], t["start"], t["end"], t["steps"], t["advance_at"],
                                        t["retreat_at"], t["window"], num_sims, update_every=t["update_every"],
-                                       after=t.get("after")))
+                                       after=t.get("after"), retreat=t.get("retreat", "once")))
         elif t["kind"] == "linear":
             out.append(LinearSchedule(name, t["param"], t["start"], t["end"], t["begin_frames"], t["span_frames"],
                                       t["steps"]))

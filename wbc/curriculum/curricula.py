@@ -24,7 +24,8 @@ class Curricula:
         a, st = cfg["adr"], cfg["start"]
         self.adr = ToleranceADR(a["tolerance_start_m"], a["tolerance_end_m"], a["steps"], a["shrink_at"],
                                 a["grow_at"], a["window"], num_sims=num_sims, enabled=a["enabled"],
-                                update_every=a["update_every"], after=a.get("after"))
+                                update_every=a["update_every"], after=a.get("after"),
+                                retreat=a.get("retreat", "once"))
         self.starts = StartCurriculum(st["step"], st["advance_at"], st["retreat_at"], st["window"], num_sims,
                                       enabled=st["enabled"])
         self.terms: list[Term] = build_curricula(
