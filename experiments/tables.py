@@ -608,6 +608,7 @@ def main() -> None:
     ap.add_argument("--label", default=None,
                     help="method name of learned rows, e.g. '{reward} (paper protocol, {frames_m})'; fields: reward, "
                          "agent, budget, frames_m")
+    ap.add_argument("--name", default=None, help="output file stem (default: <kind>_<budget or directory name>)")
     ap.add_argument("--step", type=float, default=None,
                     help="windows: frames per window (default 3e6); resumes: frames each side (default 3e5)")
     args = ap.parse_args()
@@ -650,6 +651,8 @@ def main() -> None:
     else:
         md, rows, info = build(args.kind, args.sweep, args.label)
         name = f"{args.kind}_{'-'.join(info['budgets'])}"
+    if args.name is not None:
+        name = args.name
     args.out.mkdir(parents=True, exist_ok=True)
     md_path = args.out / f"{name}.md"
     md_path.write_text(md)
