@@ -76,7 +76,8 @@ def bench_resets(env, n: int) -> tuple[list[float], list[float]]:
 
 
 def bench_hpf_solvers(rng: np.random.Generator) -> dict:
-    """Sparse direct solve vs the reference's Jacobi iteration on one Corridor-env grid (cropped as in resets)."""
+    """The banded direct solve (what resets use) vs the general sparse one vs the reference's Jacobi iteration on one
+    Corridor-env grid (cropped as in resets)."""
     env = gym.make("wbc/Corridor-v0")
     env.reset(seed=int(rng.integers(1 << 31)))
     u = env.unwrapped
@@ -90,12 +91,21 @@ def bench_hpf_solvers(rng: np.random.Generator) -> dict:
     t = time.perf_counter()
     for _ in range(5):
         phi = hpf.solve_potential(occ, goal)
-    sparse = (time.perf_counter() - t) / 5
+    banded = (time.perf_counter() - t) / 5
+    width, hpf.BANDED_MAX_HALF_WIDTH = hpf.BANDED_MAX_HALF_WIDTH, -1  # every system as a general sparse one
+    try:
+        t = time.perf_counter()
+        for _ in range(5):
+            hpf.solve_potential(occ, goal)
+        sparse = (time.perf_counter() - t) / 5
+    finally:
+        hpf.BANDED_MAX_HALF_WIDTH = width
     t = time.perf_counter()
     jac = hpf.jacobi_potential(occ, goal, tol=1e-9, max_sweeps=25_000)
     jacobi = time.perf_counter() - t
     env.close()
-    return {"grid_cells": int(occ.size), "sparse_solve_ms": sparse * 1e3, "jacobi_1e-9_ms": jacobi * 1e3,
+    return {"grid_cells": int(occ.size), "banded_solve_ms": banded * 1e3, "sparse_solve_ms": sparse * 1e3,
+            "jacobi_1e-9_ms": jacobi * 1e3,
             "max_abs_diff": float(np.max(np.abs(phi - jac)))}
 
 
@@ -145,7 +155,8 @@ def main() -> None:
               f"{r['step_over_floor']:6.2f} {r['floor_ms_bullet_rays']:12.3f} {r['reset_ms_median']:9.2f} "
               f"{r['reset_hpf_ms_median']:7.2f}")
     h = results["hpf_solver"]
-    print(f"HPF on {h['grid_cells']} cells: sparse {h['sparse_solve_ms']:.2f} ms, Jacobi(1e-9) "
+    print(f"HPF on {h['grid_cells']} cells: banded {h['banded_solve_ms']:.2f} ms, general sparse "
+          f"{h['sparse_solve_ms']:.2f} ms, Jacobi(1e-9) "
           f"{h['jacobi_1e-9_ms']:.1f} ms, max |diff| {h['max_abs_diff']:.2e}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2))

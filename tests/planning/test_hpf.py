@@ -28,6 +28,17 @@ def test_sparse_solution_equals_converged_jacobi(seed):
                                                  if (a, b) != (0, 0)]), abs=1e-10)
 
 
+@pytest.mark.parametrize("shape", [(60, 17), (17, 60)])
+def test_banded_solve_equals_the_general_sparse_one_either_way_round(shape, monkeypatch):
+    """The banded LU (free cells numbered along the longer axis) gives the general sparse LU's potential."""
+    occ, goal = _random_map(np.random.default_rng(5), *shape, 0.2)
+    banded = hpf.solve_potential(occ, goal)
+    monkeypatch.setattr(hpf, "BANDED_MAX_HALF_WIDTH", -1)  # every system as a general sparse one
+    sparse = hpf.solve_potential(occ, goal)
+    np.testing.assert_allclose(banded, sparse, rtol=0, atol=1e-12)
+    assert banded[goal] == hpf.GOAL_VALUE and (banded[occ] == hpf.OBSTACLE_VALUE).all()
+
+
 def _u_map():
     """A U-shaped wall between the start (left) and the goal (inside the U, opening to the right)."""
     grid = hpf.Grid.from_boxes((0.0, 4.0, 0.0, 3.0), [(1.5, 0.5, 1.75, 2.5), (1.5, 0.5, 3.0, 0.75),
