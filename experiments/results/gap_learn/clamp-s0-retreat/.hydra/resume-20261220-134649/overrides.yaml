@@ -1,0 +1,3 @@
+- resume=experiments/results/gap_learn/clamp-s0-retreat
+- adr.retreat=always
+- budget.frames=16000000
