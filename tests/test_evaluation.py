@@ -57,6 +57,27 @@ def test_episodes_binned_by_the_layouts_features():
         assert abs(f["goal_lateral_m"]) <= f["tunnel_width_m"] / 2
 
 
+def test_collisions_say_which_robot_part_touched_what():
+    """A collision episode records its contacts as `<robot part> -> <what>` (the base or a Panda link, against a
+    scene box's kind or the robot itself); other endings record none; the summary counts episodes per part and per
+    obstacle kind."""
+    from wbc.evaluation import rollouts, summarise
+
+    kw = eval_env_cfg(load_option("env", "corridor"), load_option("reward", "clamp"))
+    eps = rollouts("wbc/Corridor-v0", kw, 0.5, list(range(6)), "random", None, workers=1)
+    hits = [e for e in eps if e.termination == "collision"]
+    assert hits, "random actions in Corridor-env end some episodes in a collision"
+    kinds = {"wall", "obstacle", "bookcase", "block", "robot"}
+    for e in eps:
+        assert bool(e.collided) == (e.termination == "collision")
+        for c in e.collided:
+            part, what = c.split(" -> ")
+            assert (part == "base" or part.startswith("panda_")) and what in kinds
+    s = summarise(eps, 0.04)
+    assert sum(s["collisions_by_part"].values()) >= len(hits) and max(s["collisions_by_part"].values()) <= len(hits)
+    assert set(s["collisions_by_obstacle"]) <= kinds
+
+
 @pytest.fixture(params=["ppo", "ppo_fast"])
 def tiny_checkpoint(tmp_path, request):
     """An untrained checkpoint as the trainer writes it, for the paper network and for the MLP preset (whose

@@ -1,7 +1,8 @@
 """`python -m wbc.evaluate run=<run_dir> ...`: success rates at fixed tolerances -> eval JSON (see conf/evaluate.yaml).
 
 Writes {"results": {"sampled"|"greedy"|"scripted": {"<tolerance>": summary}}, ...} where a summary has the success
-rate with its 95 % Wilson interval, the termination histogram, the mean final EE-goal distance of unsuccessful
+rate with its 95 % Wilson interval, the termination histogram, the collision episodes per robot part (`base`, a
+Panda link) and per obstacle kind touched, the mean final EE-goal distance of unsuccessful
 episodes, the mean episode time and return; with `bins=[<feature>, ...]` also `by_feature`: the same per
 equal-width bin (`bin_count`) of each layout feature the env's scenes record (Gap-env: tunnel_width_m,
 tunnel_length_m, goal_depth_m, goal_lateral_m).

@@ -9,6 +9,7 @@ chance level of a configuration, e.g. for `make learn-check`).
 from __future__ import annotations
 
 import multiprocessing as mp
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,7 @@ class EpisodeResult:
     # with `record_transitions`: (observations [T, 412], actions [T, 5], rewards [T]) of every step
     transitions: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     features: tuple[tuple[str, float], ...] = ()  # the layout's drawn values (wbc.sim.scenes.Scene.features)
+    collided: tuple[str, ...] = ()  # a collision's `<robot part> -> <what>` contacts (WBCEnv.collision_report)
 
 
 @dataclass
@@ -205,7 +207,10 @@ def _result(a: dict, infos: dict, i: int, env, with_scene: bool = False) -> Epis
                          env.scene if with_scene else None,
                          np.array(a["states"]) if a["states"] is not None else None,
                          tuple(np.array(v) for v in a["steps_seen"]) if a["steps_seen"] is not None else None,
-                         env.scene.features)
+                         env.scene.features, env.collision_report() if code == COLLISION_CODE else ())
+
+
+COLLISION_CODE = 1 + TERMINATIONS.index("collision")
 
 
 def _robot_state(env) -> np.ndarray:
@@ -213,8 +218,9 @@ def _robot_state(env) -> np.ndarray:
 
 
 def summarise(results: list[EpisodeResult], dt_s: float, bins: dict[str, int] | None = None) -> dict[str, Any]:
-    """Success rate (Wilson 95 %), endings, the mean final EE-goal distance of unsuccessful episodes, mean time and
-    return; with `bins` ({feature: count}) also `by_feature`: the same per equal-width bin of each layout feature."""
+    """Success rate (Wilson 95 %), endings, the collision episodes per robot part and per obstacle kind they touched
+    (`collisions_by_part`, `collisions_by_obstacle`: an episode counts once under each part / kind its contacts
+    name), the mean final EE-goal distance of unsuccessful episodes, mean time and return; with `bins` ({feature: count}) also `by_feature`: the same per equal-width bin of each layout feature."""
     out = _rates(results, dt_s)
     if bins:
         out["by_feature"] = {name: feature_bins(results, name, count, dt_s) for name, count in bins.items()}
@@ -238,8 +244,13 @@ def _rates(results: list[EpisodeResult], dt_s: float) -> dict[str, Any]:
     k = sum(r.success for r in results)
     failed = [r.final_goal_dist_m for r in results if not r.success]
     lo, hi = wilson_interval(k, n)
+    parts, touched = Counter(), Counter()  # collision episodes per robot part and per what it touched
+    for r in results:
+        parts.update({c.split(" -> ")[0] for c in r.collided})
+        touched.update({c.split(" -> ")[1] for c in r.collided})
     return {"episodes": n, "successes": k, "success_rate": k / n if n else None, "wilson95": [lo, hi],
             "terminations": {t: sum(r.termination == t for r in results) for t in TERMINATIONS},
+            "collisions_by_part": dict(parts.most_common()), "collisions_by_obstacle": dict(touched.most_common()),
             "mean_final_goal_dist_unsuccessful_m": float(np.mean(failed)) if failed else None,
             "mean_episode_time_s": float(np.mean([r.steps for r in results]) * dt_s) if n else None,
             "mean_return": float(np.mean([r.ret for r in results])) if n else None}

@@ -87,6 +87,8 @@ class SimBatch:
         self._paths: list[Path | None] = [None] * n
         self._geodesic = False
         self._touching = np.ones(n, dtype=bool)  # contacts were queried at the last step (the reset checks them)
+        # each sim's contacts (bodyA, linkA, bodyB, linkB) at its last colliding step, for `WBCEnv.collision_report`
+        self.last_contacts: list[tuple] = [()] * n
         for i, s in enumerate(sims):
             s._adopt(self, i)
         self._box_low, self._box_high = first._box_low, first._box_high
@@ -110,6 +112,7 @@ class SimBatch:
         self.hold_count[row] = 0
         self.steps[row] = 0
         self._touching[row] = True
+        self.last_contacts[row] = ()
 
     ROW_FIELDS = ("tolerance", "hold_count", "steps", "path_dev", "path_left", "path_left_init", "goal", "_touching")
 
@@ -213,7 +216,8 @@ class SimBatch:
                 **{k: getattr(self, k)[rows].copy() for k in ("hold_count", "steps", "path_dev", "path_left")},
                 "accumulated_hold": np.asarray(self.reward_fn.accumulated_hold)[rows].copy(),
                 "touching": self._touching[rows].copy(),
-                "last_termination": [self.sims[i]._last_termination for i in np.flatnonzero(rows)]}
+                "last_termination": [self.sims[i]._last_termination for i in np.flatnonzero(rows)],
+                "last_contacts": [self.last_contacts[i] for i in np.flatnonzero(rows)]}
 
     def _restore_rows(self, rows: np.ndarray, saved: dict) -> None:
         st = self.robot_state
@@ -225,8 +229,9 @@ class SimBatch:
         acc[rows] = saved["accumulated_hold"]
         self.reward_fn.accumulated_hold = acc
         self._touching[rows] = saved["touching"]
-        for i, last in zip(np.flatnonzero(rows), saved["last_termination"]):
+        for i, last, contacts in zip(np.flatnonzero(rows), saved["last_termination"], saved["last_contacts"]):
             self.sims[i]._last_termination = last
+            self.last_contacts[i] = contacts
             self.sims[i].robot.mark_moved()  # PyBullet's bodies are synced from the restored state when next asked
 
     def step(self, actions: np.ndarray, check: bool = True, observe_all: bool = True) -> tuple[
@@ -272,7 +277,10 @@ class SimBatch:
         for i in np.flatnonzero(query):
             r = self.sims[i].robot
             r.sync()
-            collision[i] = bool(r.collisions())
+            contacts = r.collisions()
+            collision[i] = bool(contacts)
+            if contacts:
+                self.last_contacts[i] = tuple(contacts)
         for i in np.flatnonzero(~query):
             self.sims[i].robot.mark_moved()
 

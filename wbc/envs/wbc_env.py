@@ -312,6 +312,21 @@ class WBCEnv(gym.Env):
         return obs[0], clean[0]
 
     # ------------------------------------------------------------------ rendering
+    def collision_report(self) -> tuple[str, ...]:
+        """What this sim's last collision touched, as sorted unique `<robot part> -> <what>` strings: the part is
+        `base` or a Panda link (`panda_link5`, `panda_hand`, ...), what it touched a scene box's kind (`wall`,
+        `obstacle`, `bookcase`, `block`) or `robot` (a self-collision); () before any collision this episode."""
+        robot_bodies = (self.robot.base_body, self.robot.arm_body)
+        out = set()
+        for body_a, link_a, body_b, _ in self._batch.last_contacts[self._row]:
+            if body_b in robot_bodies:
+                what = "robot"
+            else:
+                k = self.world.scene_box_index(body_b)
+                what = self.scene.boxes[k].kind if k is not None else f"body {body_b}"
+            out.add(f"{self.robot.part_name(body_a, link_a)} -> {what}")
+        return tuple(sorted(out))
+
     def render(self):
         """A view from above and behind the base, centred between base and goal, so that the arm is visible
         inside a tunnel or a shelf."""

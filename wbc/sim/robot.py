@@ -489,6 +489,14 @@ class Robot:
         self.ensure_synced()
         return self.world.distance(self.arm_body, self.base_body, 1, max_dist_m)
 
+    def part_name(self, body: int, link: int) -> str:
+        """The robot part a contact names: `base` (chassis, pedestal and rack) or the Panda link's URDF name."""
+        if body == self.base_body:
+            return "base"
+        if body == self.arm_body:
+            return self.world.link_name(body, link)
+        return f"body {body}"
+
     def collisions(self) -> list[tuple[int, int, int, int]]:
         self.ensure_synced()
         return self.world.contacts((self.base_body, self.arm_body), self.p.collision_margin_m)

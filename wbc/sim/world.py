@@ -88,6 +88,18 @@ class World:
             c.setCollisionFilterGroupMask(body, -1, SCENE_GROUP, SCENE_GROUP | ROBOT_GROUP)
             self._scene_bodies.append(body)
 
+    def scene_box_index(self, body: int) -> int | None:
+        """The position in the last `set_boxes` call of a scene body; None for any other body."""
+        try:
+            return self._scene_bodies.index(body)
+        except ValueError:
+            return None
+
+    def link_name(self, body: int, link: int) -> str:
+        """A body's link name (link -1: its base link's)."""
+        c = self.client
+        return (c.getBodyInfo(body)[0] if link < 0 else c.getJointInfo(body, link)[12]).decode()
+
     # ------------------------------------------------------------------ kinematic bodies (the robot model's)
     def load_urdf(self, path: str) -> int:
         """A fixed-base body from pybullet_data (or an absolute path)."""
