@@ -1,0 +1,1 @@
+- resume=experiments/results/gap_random_learn/clamp-s0
