@@ -546,6 +546,11 @@ def _same_or_each(cells: dict[str, str]) -> str:
     return "; ".join(f"{t} m: {v}" for t, v in cells.items())
 
 
+def _counts(c: dict | None) -> str:
+    """{'base': 3, 'panda_hand': 1} -> '3 base, 1 panda_hand' ('' when absent: evaluations before it was recorded)."""
+    return ", ".join(f"{n:,} {k}" for k, n in (c or {}).items())
+
+
 def evals_table(sweep: Path) -> tuple[str, list[dict]]:
     """Markdown and rows: one row per run, env, action mode and tolerance of every eval-*.json under `sweep`."""
     rows, lines = [], []
@@ -562,7 +567,9 @@ def evals_table(sweep: Path) -> tuple[str, list[dict]]:
                                  **{f"ended_{k}": n for k, n in sorted(r.get("terminations", {}).items())},
                                  "mean_final_goal_dist_unsuccessful_m": r.get("mean_final_goal_dist_unsuccessful_m"),
                                  "mean_episode_time_s": r.get("mean_episode_time_s"),
-                                 "mean_return": r.get("mean_return"), "seed": e.get("seed"), "file": str(f)})
+                                 "mean_return": r.get("mean_return"), "seed": e.get("seed"), "file": str(f),
+                                 "collisions_by_part": _counts(r.get("collisions_by_part")),
+                                 "collisions_by_obstacle": _counts(r.get("collisions_by_obstacle"))})
     keys = sorted({k for r in rows for k in r if k.startswith("ended_")})
     for r in rows:
         for k in keys:
@@ -570,9 +577,12 @@ def evals_table(sweep: Path) -> tuple[str, list[dict]]:
     tols = sorted({r["tolerance"] for r in rows}, reverse=True)
     lines += [f"# Evaluations: `python experiments/tables.py evals {sweep}`", "",
               "Success rate per tolerance with its 95 % Wilson interval in brackets; endings and the mean final "
-              "end-effector-goal distance of the unsuccessful episodes, once where every tolerance gave the same.", "",
+              "end-effector-goal distance of the unsuccessful episodes, once where every tolerance gave the same; "
+              "collision episodes by the robot part and the obstacle kind their contacts named (evaluations from "
+              "2026-12-20 on).", "",
               "| run | frames | env | mode | episodes | " + " | ".join(f"{t:g} m" for t in tols)
-              + " | endings | final EE-goal distance, unsuccessful |", "|---" * (7 + len(tols)) + "|"]
+              + " | endings | final EE-goal distance, unsuccessful | collisions: part | collisions: touched |",
+              "|---" * (9 + len(tols)) + "|"]
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         groups.setdefault((r["run"], r["env"], r["mode"]), []).append(r)
@@ -592,11 +602,14 @@ def evals_table(sweep: Path) -> tuple[str, list[dict]]:
                 or "-" for r in g}
         dist = {f"{r['tolerance']:g}": "-" if r["mean_final_goal_dist_unsuccessful_m"] is None
                 else f"{r['mean_final_goal_dist_unsuccessful_m']:.2f} m" for r in g}
+        parts = {f"{r['tolerance']:g}": r["collisions_by_part"] or "-" for r in g}
+        touched = {f"{r['tolerance']:g}": r["collisions_by_obstacle"] or "-" for r in g}
         frames = g[0]["frames"]
         episodes = sorted({r["episodes"] for r in g})
         lines.append(f"| {run} | {'-' if frames is None else f'{frames:,}'} | {env} | {mode} | "
                      f"{'/'.join(str(n) for n in episodes)} | " + " | ".join(cells)
-                     + f" | {_same_or_each(ends)} | {_same_or_each(dist)} |")
+                     + f" | {_same_or_each(ends)} | {_same_or_each(dist)} | {_same_or_each(parts)} | "
+                       f"{_same_or_each(touched)} |")
     return "\n".join(lines) + "\n", rows
 
 

@@ -203,7 +203,8 @@ def test_evals_table_lists_every_cell_with_its_interval_and_endings(tmp_path):
                 "terminations": ends, "mean_final_goal_dist_unsuccessful_m": dist, "mean_episode_time_s": 60.0}
 
     (run / "eval-gap.json").write_text(json.dumps({"env": "gap", "frames": 30000768, "seed": 100000, "results": {
-        "sampled": {"0.5": cell(40, {"success": 40, "collision": 60}, 1.25),
+        "sampled": {"0.5": {**cell(40, {"success": 40, "collision": 60}, 1.25),
+                            "collisions_by_part": {"base": 50, "panda_hand": 20}, "collisions_by_obstacle": {"wall": 60}},
                     "0.05": cell(0, {"collision": 100}, 1.5)},
         "greedy": {"0.5": cell(0, {"timeout": 100}, 2.0), "0.05": cell(0, {"timeout": 100}, 2.0)}}}))
     (sweep / "scripted").mkdir()
@@ -221,6 +222,9 @@ def test_evals_table_lists_every_cell_with_its_interval_and_endings(tmp_path):
             "0.5 m: 60 collision, 40 success; 0.05 m: 100 collision | 0.5 m: 1.25 m; 0.05 m: 1.50 m |") in md
     assert "| baseline-s0 | 30,000,768 | gap | greedy | 100 | 0% [0, 3.7] | 0% [0, 3.7] | 100 timeout | 2.00 m |" in md
     assert "| scripted | - | gap | scripted | 100 | - | 100% [50, 3.7] | 100 success | - |" in md
+    # collisions by part and by what they touched, per tolerance; an evaluation from before they were recorded: -
+    assert "0.5 m: 50 base, 20 panda_hand; 0.05 m: - | 0.5 m: 60 wall; 0.05 m: - |" in md
+    assert rows[0]["collisions_by_part"] == "50 base, 20 panda_hand" and rows[1]["collisions_by_part"] == ""
 
 
 def test_resumes_table_compares_the_endings_around_a_resume_with_the_other_boundaries(tmp_path):
