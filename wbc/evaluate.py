@@ -108,6 +108,11 @@ def main(cfg: DictConfig) -> dict:
         line = ", ".join(f"{tol}: {s['success_rate']:.2f}" for tol, s in per_tol.items())
         print(f"{mode:9s} success {line}")
         for tol, s in per_tol.items():
+            if s.get("collisions_by_part"):
+                parts = ", ".join(f"{k} {n}" for k, n in s["collisions_by_part"].items())
+                kinds = ", ".join(f"{k} {n}" for k, n in s["collisions_by_obstacle"].items())
+                print(f"{'':9s} {tol} collisions: {s['terminations']['collision']} episodes; parts: {parts}; "
+                      f"touched: {kinds}")
             for name, rows in s.get("by_feature", {}).items():
                 cells = ", ".join(f"[{r['range'][0]:.3f}, {r['range'][1]:.3f}]: {r['successes']}/{r['episodes']}"
                                   for r in rows)
