@@ -15,7 +15,8 @@ controller. Rows: one per method (learned policies with sampled actions, the pri
 code, and greedy actions), the scripted controller and the paper's published numbers. A cell is the mean success
 rate over seeds with its spread (sample std; min-max in the CSV). Rows with two or more seeds also get the seeds'
 aggregate as rliable computes it: the mean and the interquartile mean, each with a 95 % stratified-bootstrap
-interval over runs (`seed_aggregate`; CSV columns mean_ci95_lo/hi, iqm, iqm_ci95_lo/hi). Runs without an eval file are listed as missing.
+interval over runs (`seed_aggregate`; CSV columns mean_ci95_lo/hi, iqm, iqm_ci95_lo/hi). Runs without an eval
+file are listed as missing.
 
 `segments`: for every run of the directory (finished or not) the stretches of training in its segments.csv, each
 with its frames, iterations, summed iteration time, median frames/s and the machine and learner precision it ran

@@ -220,7 +220,8 @@ def _robot_state(env) -> np.ndarray:
 def summarise(results: list[EpisodeResult], dt_s: float, bins: dict[str, int] | None = None) -> dict[str, Any]:
     """Success rate (Wilson 95 %), endings, the collision episodes per robot part and per obstacle kind they touched
     (`collisions_by_part`, `collisions_by_obstacle`: an episode counts once under each part / kind its contacts
-    name), the mean final EE-goal distance of unsuccessful episodes, mean time and return; with `bins` ({feature: count}) also `by_feature`: the same per equal-width bin of each layout feature."""
+    name), the mean final EE-goal distance of unsuccessful episodes, mean time and return; with `bins`
+    ({feature: count}) also `by_feature`: the same per equal-width bin of each layout feature."""
     out = _rates(results, dt_s)
     if bins:
         out["by_feature"] = {name: feature_bins(results, name, count, dt_s) for name, count in bins.items()}

@@ -204,7 +204,8 @@ def test_evals_table_lists_every_cell_with_its_interval_and_endings(tmp_path):
 
     (run / "eval-gap.json").write_text(json.dumps({"env": "gap", "frames": 30000768, "seed": 100000, "results": {
         "sampled": {"0.5": {**cell(40, {"success": 40, "collision": 60}, 1.25),
-                            "collisions_by_part": {"base": 50, "panda_hand": 20}, "collisions_by_obstacle": {"wall": 60}},
+                            "collisions_by_part": {"base": 50, "panda_hand": 20},
+                            "collisions_by_obstacle": {"wall": 60}},
                     "0.05": cell(0, {"collision": 100}, 1.5)},
         "greedy": {"0.5": cell(0, {"timeout": 100}, 2.0), "0.05": cell(0, {"timeout": 100}, 2.0)}}}))
     (sweep / "scripted").mkdir()

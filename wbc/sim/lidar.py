@@ -114,10 +114,11 @@ def _half(a):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, nogil=True)
 def _cast_sector(boxes, i, near, k, origins, j0, j1, ref, rel, inv, r_min, r_max, out):  # pragma: no cover - compiled
-    """Rays j0..j1-1 of sim i (one origin; `rel` [j1 - j0] their directions' pseudo-angles relative to the first
-    ray's, `ref`, increasing; `inv` [j1 - j0, 2] the reciprocals of their direction components) against boxes near[:k]: each box is tested only on the rays within its angular span as seen from
-    the origin (a convex box seen from outside spans less than pi; from inside or on its boundary, every ray).
-    The spans' ends are found by binary search, so the cost is the rays each box covers, not rays x boxes."""
+    """Rays j0..j1-1 of sim i (one origin) against boxes near[:k]. `rel` [j1 - j0]: the rays' direction
+    pseudo-angles relative to the first ray's (`ref`), increasing; `inv` [j1 - j0, 2]: the reciprocals of their
+    direction components. Each box is tested only on the rays within its angular span as seen from the origin (a
+    convex box seen from outside spans less than half a turn; from inside or on its boundary, every ray). The
+    spans' ends are found by binary search, so the cost is the rays each box covers, not rays x boxes."""
     ox, oy = origins[i, j0, 0], origins[i, j0, 1]
     g = j1 - j0
     for j in range(j0, j1):
