@@ -100,6 +100,14 @@ def test_bad_override_is_one_line_naming_the_key(override, named, tmp_path, monk
     assert not (tmp_path / "run" / "checkpoints").exists()
 
 
+def test_self_collision_floor_with_the_baseline_names_the_key(tmp_path, monkeypatch, capsys, no_simulator):
+    code = _run_main(monkeypatch, ["budget=smoke", "logger=csv", "reward=baseline", "reward.self_collision_floor=true",
+                                   f"hydra.run.dir={tmp_path / 'run'}"])
+    errors = [ln for ln in capsys.readouterr().err.strip().splitlines() if ln.startswith("error: ")]
+    assert code == 2 and len(errors) == 1 and "reward.self_collision_floor" in errors[0], errors
+    assert not (tmp_path / "run" / "checkpoints").exists()
+
+
 def test_cuda_without_a_device(tmp_path, monkeypatch, capsys, no_simulator):
     if torch.cuda.is_available():
         pytest.skip("this machine has CUDA")

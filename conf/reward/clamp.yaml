@@ -5,6 +5,8 @@ name: clamp
 joint_limit_mode: clamp        # clamp | terminate
 clamp_mode: clip_cmd           # clip_cmd (SPEC §4.4 proposal) | pybullet_only (reference: stop at the limit, keep wind-up)
 clamp_eps_rad: 0.01
+self_collision_floor: false    # beyond the paper: true also clamps q4 above the arm's self-collision boundary for the
+                               # current q1, so the arm cannot fold onto its rack (clip_cmd only; docs/world.md)
 hold_time_s: 1.0               # T_h, seed table (the reference code used 1.5, SPEC §9 item 1)
 hold_distance_shape: linear    # linear: 1 - min(1, d_g/d_h) (paper) | quadratic: (1 - d_g/d_h)^2 (code)
 safety_threshold_m: 0.3        # d_th, only read by the safety_margin term

@@ -188,3 +188,29 @@ def _obb_aabb_overlap(centre: np.ndarray, c: np.ndarray, s: np.ndarray, half: np
     sep |= np.abs(dv) > hy + as_ * bh[..., 0] + ac * bh[..., 1] + margin
     sep |= (z[None, :, None, 0] > boxes[:, None, :, 5] + margin) | (z[None, :, None, 1] < boxes[:, None, :, 2] - margin)
     return ~sep
+
+
+def test_self_collision_floor_keeps_the_folded_arm_off_the_rack():
+    """Random arm actions from random joint states: without the floor the arm reaches its rack inside the joint
+    limits; with it (the clamp also holds q4 above the mapped boundary for the current q1) it never does."""
+    from wbc.sim.robot import Robot, RobotParams
+    from wbc.sim.world import World
+
+    def self_contacts(params) -> int:
+        world = World()
+        robot = Robot(world, params)
+        rng = np.random.default_rng(0)
+        hits = 0
+        for _ in range(20):
+            robot.reset(0.0, 0.0, 0.0, rng.uniform(0.5, 2.8), rng.uniform(-1.0, -0.2))
+            for _ in range(150):
+                robot.apply_action(np.array([2, 2, 2, rng.integers(0, 5), rng.integers(0, 5)]), None)
+                hits += any(c[2] in (robot.base_body, robot.arm_body) for c in robot.collisions())
+                assert robot.lower[1] <= robot.q[1] <= robot.upper[1]
+        world.close()
+        return hits
+
+    assert self_contacts(RobotParams()) > 0
+    assert self_contacts(RobotParams(self_collision_floor=True)) == 0
+    with pytest.raises(ValueError, match="self_collision_floor"):
+        RobotParams(joint_limit_mode="terminate", self_collision_floor=True)

@@ -32,7 +32,7 @@ from wbc.sim.robot import CLAMP_MODES, JOINT_LIMIT_MODES, RobotParams
 
 SCENES = ("corridor", "gap", "gap_test")
 HOLD_SHAPES = ("linear", "quadratic")
-ROBOT_FROM_REWARD = ("joint_limit_mode", "clamp_mode", "clamp_eps_rad")  # the reward variant sets these
+ROBOT_FROM_REWARD = ("joint_limit_mode", "clamp_mode", "clamp_eps_rad", "self_collision_floor")  # the reward variant sets these
 RENDER_MODES = (None, "rgb_array")
 # the gymnasium ids and their defaults (Corridor-env runs the continuous mode, SPEC §5.1); registered by
 # wbc.envs.registration. Bump an id's version on any change to the MDP (observation, action, reward, dynamics).
@@ -135,6 +135,7 @@ class RewardCfg:
     joint_limit_mode: str = "clamp"  # clamp (the paper) | terminate (Kindle et al.)
     clamp_mode: str = "clip_cmd"
     clamp_eps_rad: float = 0.01
+    self_collision_floor: bool = False  # beyond the paper: the clamp also keeps the arm off its rack (RobotParams)
     hold_time_s: float = 1.0
     hold_distance_shape: str = "linear"
     safety_threshold_m: float = 0.3
@@ -162,6 +163,9 @@ class RewardCfg:
         _choice(p, "hold_distance_shape", self.hold_distance_shape, HOLD_SHAPES)
         _choice(p, "path_progress", self.path_progress, PATH_PROGRESS)
         _positive(p, hold_time_s=self.hold_time_s, safety_threshold_m=self.safety_threshold_m)
+        if self.self_collision_floor and (self.joint_limit_mode, self.clamp_mode) != ("clamp", "clip_cmd"):
+            raise ValueError(f"{p}self_collision_floor: true needs joint_limit_mode clamp with clamp_mode clip_cmd "
+                             f"(got {self.joint_limit_mode}, {self.clamp_mode})")
         if self.clamp_eps_rad < 0:
             raise ValueError(f"{p}clamp_eps_rad: {self.clamp_eps_rad!r} must be >= 0")
 

@@ -59,6 +59,9 @@ class RobotParams:
     clamp_eps_rad: float = 0.01
     joint_limit_tol_rad: float = 1e-3  # baseline: a joint this close to a limit terminates the episode
     collision_margin_m: float = 0.0
+    # beyond the paper: with clip_cmd clamping, q4 is also kept above the arm's self-collision boundary for the
+    # current q1 (mapped with PyBullet when the robot is built), so the arm cannot fold onto its own rack
+    self_collision_floor: bool = False
 
     def __post_init__(self) -> None:
         if self.joint_limit_mode not in JOINT_LIMIT_MODES:
@@ -74,6 +77,8 @@ class RobotParams:
                 raise ValueError(f"joint_lower_rad/joint_upper_rad: joint {i} range [{lo}, {hi}] is empty")
         if self.clamp_eps_rad < 0 or self.collision_margin_m < 0:
             raise ValueError("clamp_eps_rad and collision_margin_m must be >= 0")
+        if self.self_collision_floor and not (self.joint_limit_mode == "clamp" and self.clamp_mode == "clip_cmd"):
+            raise ValueError("self_collision_floor: needs joint_limit_mode clamp with clamp_mode clip_cmd")
 
 
 def _wrap(a: float) -> float:
@@ -128,6 +133,7 @@ class Kinematics:
         self.noise_std = np.array([p.base_acc_noise] * 2 + [p.joint_acc_noise] * 2)
         self.lower, self.upper = np.array(p.joint_lower_rad), np.array(p.joint_upper_rad)
         self.clip_cmd = p.joint_limit_mode == "clamp" and p.clamp_mode == "clip_cmd"
+        self.q4_floor: tuple[np.ndarray, np.ndarray] | None = None  # (q1 grid, lowest safe q4): Robot sets it
         self.pieces, self.rack = pieces, rack
         frames = ("base", "mount", "upper", "fore")
         self._piece_frame = np.array([frames.index(pc.frame) for pc in pieces])
@@ -182,6 +188,8 @@ class Kinematics:
             # clip the commanded velocity so the joint stops at [lo + eps, hi - eps] (SPEC §4.4)
             qd = np.minimum(np.maximum(qd, (lo + eps - q_old) / dt), (hi - eps - q_old) / dt)
             q_new = q_old + qd * dt
+            if self.q4_floor is not None:
+                qd, q_new = self._above_floor(q_old, qd, q_new, dt)
             limit_hit = np.zeros(len(q_old), dtype=bool)
         else:
             q_new = np.minimum(np.maximum(q_old + qd * dt, lo), hi)  # the joint stops at its limit; the command winds up
@@ -194,6 +202,21 @@ class Kinematics:
         s.q[rows] = q_new
         s.q_vel[rows] = (q_new - q_old) / dt
         return limit_hit
+
+    def _above_floor(self, q_old: np.ndarray, qd: np.ndarray, q_new: np.ndarray, dt: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """The clamp's step kept off the self-collision region: where q1's move would put the floor above what q4
+        can reach this step, q1 stays; then q4 is raised to the floor (at most as fast as q4 may move)."""
+        grid, floor = self.q4_floor
+        reach = np.minimum(q_old[:, 1] + self.p.joint_speed_max_radps * dt, self.upper[1] - self.p.clamp_eps_rad)
+        stop = np.interp(q_new[:, 0], grid, floor) > reach
+        if stop.any():
+            qd[stop, 0] = 0.0
+            q_new[stop, 0] = q_old[stop, 0]
+        q4 = np.maximum(q_new[:, 1], np.minimum(np.interp(q_new[:, 0], grid, floor), reach))
+        qd[:, 1] = (q4 - q_old[:, 1]) / dt
+        q_new[:, 1] = q4
+        return qd, q_new
 
     # ------------------------------------------------------------------ kinematics
     def joint1_xy(self, pose: np.ndarray) -> np.ndarray:
@@ -321,6 +344,9 @@ def _obb_aabb_any(centre, c, s, half, z, boxes, margin, out):  # pragma: no cove
         out[i] = hit
 
 
+_Q4_FLOORS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}  # Robot._q4_floor's, per parameters
+
+
 class Robot:
     """One sim's robot: its PyBullet bodies and a row of a `RobotState` (its own, or a batch's after `bind`); the
     arithmetic is `Kinematics`', shared with the batched env."""
@@ -346,6 +372,8 @@ class Robot:
                               *self._collision_pieces())
         self._synced = False
         self.bind(RobotState(1), 0)
+        if params.self_collision_floor:
+            self.kin.q4_floor = self._q4_floor()
 
     def bind(self, state: RobotState, row: int) -> None:
         """Keep this robot's state in row `row` of `state` (copying the current values there)."""
@@ -357,6 +385,33 @@ class Robot:
         self.state, self.row = state, row
 
     # ------------------------------------------------------------------ construction
+    FLOOR_Q1_CELLS, FLOOR_Q4_CELLS, FLOOR_MARGIN_RAD = 73, 49, 0.03
+
+    def _q4_floor(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q1 grid, lowest q4 clear of the rack) over the joint limits: per q1 cell the highest q4 cell at which
+        PyBullet reports a contact between the arm and the base, plus one q4 cell and a margin, taken as the larger
+        of each pair of neighbouring q1 cells (the boundary between grid points is not known); q4's lower limit
+        where nothing touches. Computed once per process for a given set of parameters (~1-3 s)."""
+        key = (self.p.joint_lower_rad, self.p.joint_upper_rad, self.p.collision_margin_m)
+        if key not in _Q4_FLOORS:
+            lo, hi = self.lower, self.upper
+            q1s, q4s = np.linspace(lo[0], hi[0], self.FLOOR_Q1_CELLS), np.linspace(lo[1], hi[1], self.FLOOR_Q4_CELLS)
+            floor = np.full(len(q1s), lo[1])
+            saved = self.pose.copy(), self.q.copy()
+            for a, q1 in enumerate(q1s):
+                for q4 in q4s[::-1]:  # from the top: the first contact is the boundary
+                    self.q[:] = (q1, q4)
+                    self.sync()
+                    if any(c[2] in (self.base_body, self.arm_body) for c in self.collisions()):  # arm on base
+                        floor[a] = min(q4 + (q4s[1] - q4s[0]) + self.FLOOR_MARGIN_RAD,
+                                       hi[1] - 2 * self.p.clamp_eps_rad)
+                        break
+            self.pose[:], self.q[:] = saved
+            self.sync()
+            floor = np.maximum(floor, np.maximum(np.r_[floor[1:], floor[-1]], np.r_[floor[0], floor[:-1]]))
+            _Q4_FLOORS[key] = (q1s, floor)
+        return _Q4_FLOORS[key]
+
     def _calibrate_planar_arm(self) -> None:
         """Read the planar arm constants off the URDF with link0 at the origin, yaw 0.
 
