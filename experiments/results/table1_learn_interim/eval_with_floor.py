@@ -1,3 +1,10 @@
+"""table1_learn/clamp-s0's latest checkpoint in its own env and reward with `self_collision_floor` switched on at
+evaluation only: 60 episodes at 0.5 m on the standard evaluation layouts (seeds 100000+), sampled and greedy, with
+the same per-worker torch seed as `wbc.evaluate workers=1`, so the pair with clamp-s0-6.67M-eval-corridor.json
+differs only by the floor.
+
+    python experiments/results/table1_learn_interim/eval_with_floor.py
+"""
 import json, collections, torch, dataclasses
 from wbc.evaluation import rollouts, eval_env_cfg, summarise
 ck = "experiments/results/table1_learn/clamp-s0/checkpoints/latest.pt"
