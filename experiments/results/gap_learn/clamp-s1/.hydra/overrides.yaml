@@ -1,0 +1,5 @@
+- reward=clamp
+- env=gap
+- seed=1
+- progress=false
+- budget.learner_threads=1
