@@ -169,7 +169,11 @@ def seed_aggregate(vals: list[float], reps: int = BOOTSTRAP_REPS, seed: int = 0)
     import numpy as np
     # rliable 1.2's StratifiedBootstrap draws its resamples from numpy's global generator (np.random.choice), not
     # from the `random_state` it is handed: the global one is seeded here and put back as it was afterwards
-    saved = np.random.get_state()
+    # and its absl logging installs a stderr handler on the root logger at its first message: removed afterwards,
+    # so that a table does not leave a handler on a stream that a caller (a test's capture) closes later
+    import logging
+
+    saved, handlers = np.random.get_state(), list(logging.root.handlers)
     np.random.seed(seed)
     try:
         with warnings.catch_warnings():  # rliable hands arch a RandomState, which arch has deprecated
@@ -183,6 +187,8 @@ def seed_aggregate(vals: list[float], reps: int = BOOTSTRAP_REPS, seed: int = 0)
                 reps=reps, random_state=np.random.RandomState(seed))
     finally:
         np.random.set_state(saved)
+        for h in [h for h in logging.root.handlers if h not in handlers]:
+            logging.root.removeHandler(h)
     (mean, iqm), (lo, hi) = point["cell"], ci["cell"]
     return {"mean": float(mean), "mean_ci95": [float(lo[0]), float(hi[0])], "iqm": float(iqm),
             "iqm_ci95": [float(lo[1]), float(hi[1])]}
