@@ -14,7 +14,7 @@ after-training evaluation or `python -m wbc.evaluate`); `<sweep>/scripted/eval-<
 controller. Rows: one per method (learned policies with sampled actions, the primary figure as in the reference
 code, and greedy actions), the scripted controller and the paper's published numbers. A cell is the mean success
 rate over seeds with its spread (sample std; min-max in the CSV). Rows with two or more seeds also get the seeds'
-aggregate as rliable computes it: the mean and the interquartile mean, each with a 95 % stratified-bootstrap
+aggregate as rliable defines it: the mean and the interquartile mean, each with a 95 % stratified-bootstrap
 interval over runs (`seed_aggregate`; CSV columns mean_ci95_lo/hi, iqm, iqm_ci95_lo/hi). Runs without an eval
 file are listed as missing.
 
@@ -160,36 +160,26 @@ BOOTSTRAP_REPS = 5000  # stratified-bootstrap resamples per cell (the intervals'
 
 
 def seed_aggregate(vals: list[float], reps: int = BOOTSTRAP_REPS, seed: int = 0) -> dict[str, float]:
-    """The seeds' mean and interquartile mean (rliable: the mean of the middle 50 % of runs, robust to one outlying
-    seed) of per-seed success rates, each with its 95 % stratified-bootstrap percentile interval over runs;
-    deterministic (fixed generator). With 3 seeds the IQM trims nothing (25 % of 3 runs rounds to 0) and equals the
-    mean; the intervals then span the seeds' spread, no narrower."""
-    import warnings
+    """The seeds' mean and interquartile mean (rliable's `aggregate_mean` / `aggregate_iqm`: the IQM is the mean of
+    the middle 50 % of runs, robust to one outlying seed) of per-seed success rates, each with its 95 % stratified-
+    bootstrap percentile interval over runs; deterministic (its own generator). With 3 seeds the IQM trims nothing
+    (25 % of 3 runs rounds to 0) and equals the mean; the intervals then span the seeds' spread, no narrower.
 
+    The bootstrap is rliable's for one task: runs resampled with replacement, the statistic recomputed, the 2.5th
+    and 97.5th percentiles. It is written out here rather than taken from `rliable.library.StratifiedBootstrap`,
+    which draws from numpy's global generator whatever `random_state` it is handed, and after which, in-process,
+    pytest's captured streams of later tests failed ("I/O operation on closed file"; cause not found)."""
     import numpy as np
-    # rliable 1.2's StratifiedBootstrap draws its resamples from numpy's global generator (np.random.choice), not
-    # from the `random_state` it is handed: the global one is seeded here and put back as it was afterwards
-    # and its absl logging installs a stderr handler on the root logger at its first message: removed afterwards,
-    # so that a table does not leave a handler on a stream that a caller (a test's capture) closes later
-    import logging
+    from rliable import metrics
 
-    saved, handlers = np.random.get_state(), list(logging.root.handlers)
-    np.random.seed(seed)
-    try:
-        with warnings.catch_warnings():  # rliable hands arch a RandomState, which arch has deprecated
-            warnings.simplefilter("ignore", FutureWarning)
-            from rliable import library as rly
-            from rliable import metrics
+    scores = np.asarray(vals, dtype=np.float64).reshape(-1, 1)  # runs x tasks (one cell = one task)
 
-            scores = np.asarray(vals, dtype=np.float64).reshape(-1, 1)  # runs x tasks (one cell = one task)
-            point, ci = rly.get_interval_estimates(
-                {"cell": scores}, lambda s: np.array([metrics.aggregate_mean(s), metrics.aggregate_iqm(s)]),
-                reps=reps, random_state=np.random.RandomState(seed))
-    finally:
-        np.random.set_state(saved)
-        for h in [h for h in logging.root.handlers if h not in handlers]:
-            logging.root.removeHandler(h)
-    (mean, iqm), (lo, hi) = point["cell"], ci["cell"]
+    def stats(s: np.ndarray) -> np.ndarray:
+        return np.array([metrics.aggregate_mean(s), metrics.aggregate_iqm(s)])
+
+    rng = np.random.default_rng(seed)
+    boot = np.array([stats(scores[rng.integers(0, len(scores), len(scores))]) for _ in range(reps)])
+    (mean, iqm), (lo, hi) = stats(scores), np.percentile(boot, [2.5, 97.5], axis=0)
     return {"mean": float(mean), "mean_ci95": [float(lo[0]), float(hi[0])], "iqm": float(iqm),
             "iqm_ci95": [float(lo[1]), float(hi[1])]}
 

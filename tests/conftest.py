@@ -10,6 +10,7 @@ import pytest  # noqa: E402
 import wbc  # noqa: E402,F401  (registers the env ids)
 
 
+
 @pytest.fixture
 def make_env():
     """Factory that closes every env it made."""

@@ -55,11 +55,7 @@ def test_table2_rows_means_and_missing(tmp_path):
 
 
 def test_seed_aggregate_iqm_trims_the_outer_quarters():
-    import logging
-
-    handlers = list(logging.root.handlers)
     a = tables.seed_aggregate([0.0, 0.5, 0.6, 1.0], reps=2000)
-    assert logging.root.handlers == handlers  # rliable's absl logging leaves no handler behind
     assert a["mean"] == pytest.approx(0.525) and a["iqm"] == pytest.approx(0.55)  # the middle two runs
     assert a["mean_ci95"][0] < a["mean"] < a["mean_ci95"][1] and 0.0 <= a["iqm_ci95"][0] < a["iqm_ci95"][1] <= 1.0
     np.random.seed(1)
