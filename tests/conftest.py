@@ -10,7 +10,6 @@ import pytest  # noqa: E402
 import wbc  # noqa: E402,F401  (registers the env ids)
 
 
-
 @pytest.fixture
 def make_env():
     """Factory that closes every env it made."""
