@@ -31,7 +31,7 @@ def collision_map(cells: int) -> dict:
     for a, q1 in enumerate(q1s):
         for b, q4 in enumerate(q4s):
             robot.reset(0.0, 0.0, 0.0, float(q1), float(q4))
-            contacts = robot.collisions()
+            contacts = robot.self_contacts()
             hit[a, b] = bool(contacts)
             links.update({robot.part_name(c[0], c[1]) for c in contacts})
     world.close()

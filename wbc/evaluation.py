@@ -19,6 +19,7 @@ import numpy as np
 import scipy.stats
 
 from wbc.envs.config import WBCEnvCfg, as_env_cfg
+from wbc.envs.sims import COLLISION
 from wbc.envs.wbc_env import TERMINATIONS
 
 
@@ -207,10 +208,7 @@ def _result(a: dict, infos: dict, i: int, env, with_scene: bool = False) -> Epis
                          env.scene if with_scene else None,
                          np.array(a["states"]) if a["states"] is not None else None,
                          tuple(np.array(v) for v in a["steps_seen"]) if a["steps_seen"] is not None else None,
-                         env.scene.features, env.collision_report() if code == COLLISION_CODE else ())
-
-
-COLLISION_CODE = 1 + TERMINATIONS.index("collision")
+                         env.scene.features, env.collision_report() if code == COLLISION else ())
 
 
 def _robot_state(env) -> np.ndarray:

@@ -205,7 +205,7 @@ def test_self_collision_floor_keeps_the_folded_arm_off_the_rack():
             robot.reset(0.0, 0.0, 0.0, rng.uniform(0.5, 2.8), rng.uniform(-1.0, -0.2))
             for _ in range(150):
                 robot.apply_action(np.array([2, 2, 2, rng.integers(0, 5), rng.integers(0, 5)]), None)
-                hits += any(c[2] in (robot.base_body, robot.arm_body) for c in robot.collisions())
+                hits += bool(robot.self_contacts())
                 assert robot.lower[1] <= robot.q[1] <= robot.upper[1]
         world.close()
         return hits

@@ -402,7 +402,7 @@ class Robot:
                 for q4 in q4s[::-1]:  # from the top: the first contact is the boundary
                     self.q[:] = (q1, q4)
                     self.sync()
-                    if any(c[2] in (self.base_body, self.arm_body) for c in self.collisions()):  # arm on base
+                    if self.self_contacts():
                         floor[a] = min(q4 + (q4s[1] - q4s[0]) + self.FLOOR_MARGIN_RAD,
                                        hi[1] - 2 * self.p.clamp_eps_rad)
                         break
@@ -551,6 +551,10 @@ class Robot:
         if body == self.arm_body:
             return self.world.link_name(body, link)
         return f"body {body}"
+
+    def self_contacts(self) -> list[tuple[int, int, int, int]]:
+        """The contacts between the robot's own bodies (the arm on its base)."""
+        return [c for c in self.collisions() if c[2] in (self.base_body, self.arm_body)]
 
     def collisions(self) -> list[tuple[int, int, int, int]]:
         self.ensure_synced()
