@@ -142,14 +142,16 @@ def test_resume_auto_finishes_once(tmp_path):
 def test_resume_auto_keeps_the_config_the_run_trained_with(tmp_path):
     """A re-launched `resume=auto` job continues with the config in its checkpoint, not with today's composition
     (Hydra has rewritten .hydra/config.yaml by then): a changed value is named in a warning and not applied, while
-    the resumable keys (more frames, threads) are."""
+    the resumable keys (more frames, threads, the self-collision floor) are."""
     d = tmp_path / "run"
     run(d, "budget.frames=512", "logger=csv", "resume=auto", "agent.lr=2e-4")
-    p = run(d, "budget.frames=1024", "logger=csv", "resume=auto", "agent.lr=9e-4", "budget.learner_threads=2")
+    p = run(d, "budget.frames=1024", "logger=csv", "resume=auto", "agent.lr=9e-4", "budget.learner_threads=2",
+            "reward.self_collision_floor=true")
     assert "agent.lr=0.0002 (now 0.0009)" in p.stderr
     state = torch.load(d / "checkpoints" / "latest.pt", weights_only=True)
     assert state["frames"] == 1024
     assert state["config"]["agent"]["lr"] == 2e-4 and state["config"]["budget"]["learner_threads"] == 2
+    assert state["config"]["reward"]["self_collision_floor"] is True
     assert [float(x["lr"]) for x in rows(d)] == pytest.approx([2e-4, 2e-4], rel=0.05)
 
 

@@ -35,7 +35,8 @@ EXIT_INTERRUPTED = 75
 RESUME_OVERRIDABLE = ("budget.frames", "progress", "checkpoint_every", "checkpoint_keep", "torch_threads",
                       "budget.learner_threads", "budget.prefetch", "evaluation.envs", "evaluation.tolerances",
                       "evaluation.workers", "budget.eval_episodes",
-                      "adr.retreat")  # a stuck run can be given the rule that walks the tolerance back
+                      "adr.retreat",  # a stuck run can be given the rule that walks the tolerance back
+                      "reward.self_collision_floor")  # ... or the clamp that keeps the arm off its rack
 
 
 def _overridden(key: str) -> bool:

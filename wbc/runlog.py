@@ -96,12 +96,15 @@ def load_checkpoint(path: Path, expect: Mapping[str, Any] | None = None) -> dict
 
 
 def identity(cfg: Mapping[str, Any]) -> dict[str, Any]:
-    """What must agree between a checkpoint and the run that loads it: env, reward and network."""
+    """What must agree between a checkpoint and the run that loads it: env, reward and network. The reward's
+    `self_collision_floor` may differ (a resume or fork may switch it on): it narrows the joints the same policy
+    acts on and changes no observation, action or reward term."""
     from wbc.envs.config import RewardCfg
 
     agent = cfg.get("agent", {})
+    reward = {k: v for k, v in RewardCfg.with_defaults(cfg["reward"]).items() if k != "self_collision_floor"}
     return {"env.id": cfg["env"]["id"], "env.scene": dict(cfg["env"].get("scene", {})),
-            "reward": RewardCfg.with_defaults(cfg["reward"]), "agent.net": agent.get("net", "paper"),
+            "reward": reward, "agent.net": agent.get("net", "paper"),
             "agent.obs_norm": agent.get("obs_norm", "box"), "agent.mlp_hidden": list(agent.get("mlp_hidden", [64, 64]))}
 
 

@@ -1,0 +1,3 @@
+- resume=experiments/results/gap_learn/clamp-s1
+- progress=false
+- budget.learner_threads=1

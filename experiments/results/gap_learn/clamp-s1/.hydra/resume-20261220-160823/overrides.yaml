@@ -1,0 +1,5 @@
+- resume=experiments/results/gap_learn/clamp-s1
+- progress=false
+- budget.learner_threads=1
+- budget.eval_episodes=200
+- evaluation.workers=1
