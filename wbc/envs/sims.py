@@ -28,8 +28,10 @@ TERMINATIONS = ("success", "collision", "joint_limit", "timeout")
 NO_TERMINATION, SUCCESS, COLLISION, JOINT_LIMIT, TIMEOUT = 0, 1, 2, 3, 4  # codes: 1 + index in TERMINATIONS
 FAR_M = 1.0e6  # padding boxes sit this far away: never hit, never touched
 # Contact broad phase: a sim whose pieces stay this far from every box (on top of PyBullet's AABBs and the robot's
-# `collision_margin_m`) cannot be in contact, and PyBullet is not asked.
-BROAD_PHASE_MARGIN_M = 0.02
+# `collision_margin_m`) cannot be in contact, and PyBullet is not asked. 0: the pieces contain the links' AABBs,
+# which contain the shapes with PyBullet's margin, so a contact (signed distance below `collision_margin_m`) needs
+# an overlap; an extra 2 cm here tripled the queries and changed no trajectory (experiments/results/benchmarks.md).
+BROAD_PHASE_MARGIN_M = 0.0
 BROAD_PHASE_MIN_SIMS = 4
 
 

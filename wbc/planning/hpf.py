@@ -51,11 +51,10 @@ class Grid:
         gx0, gy0 = x0 - h, y0 - h
         cx = gx0 + (np.arange(nx) + 0.5) * h
         cy = gy0 + (np.arange(ny) + 0.5) * h
-        occ = np.zeros((nx, ny), dtype=bool)
-        for bx0, by0, bx1, by1 in boxes_xy:
-            ix = (cx >= bx0) & (cx <= bx1)
-            iy = (cy >= by0) & (cy <= by1)
-            occ[np.ix_(ix, iy)] = True
+        b = np.asarray(boxes_xy, dtype=np.float64).reshape(-1, 4)
+        ix = (cx >= b[:, :1]) & (cx <= b[:, 2:3])  # [boxes, nx]: the cell columns each box covers
+        iy = (cy >= b[:, 1:2]) & (cy <= b[:, 3:4])
+        occ = (ix.T.astype(np.float32) @ iy.astype(np.float32)) > 0  # a cell is occupied if any box covers both
         occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
         return cls(gx0, gy0, h, occ)
 
