@@ -267,3 +267,32 @@ def test_the_settings_are_views_of_the_one_config():
     assert fresh.tolerance_m == 0.3 and fresh._batch.tolerance[fresh._row] == 0.3
     u.close()
     fresh.close()
+
+
+def test_a_world_emptied_between_layouts_gives_the_same_trajectories():
+    """World's fresh start (resetSimulation, the robot and marker built again; what bounds PyBullet's memory over a
+    long run) changes nothing an episode sees: the same seeded episodes with the client emptied at every new layout
+    and never, random actions, collisions included."""
+    from wbc.envs.sims import TERMINATIONS, SimBatch
+
+    runs = []
+    for every in (1, 10**9):
+        sims = [gym.make("wbc/Corridor-v0", disable_env_checker=True).unwrapped for _ in range(4)]
+        for s in sims:
+            s.world.fresh_start_every = every
+        batch, rng, out, ends = SimBatch(sims), np.random.default_rng(0), [], []
+        for i, s in enumerate(sims):
+            out.append(s.reset(seed=i)[0])
+        for t in range(600):
+            obs, r, te, tr, info = batch.step(rng.integers(0, 5, (4, 5)))
+            out += [obs, r]
+            for i in np.flatnonzero(te | tr):
+                ends.append(TERMINATIONS[info["termination"][i] - 1])
+                out.append(sims[i].reset(seed=int(1000 + 10 * t + i))[0])  # a new layout at every reset
+        runs.append((np.concatenate([np.ravel(x) for x in out]), ends, sum(s.world.fresh_starts for s in sims)))
+        for s in sims:
+            s.close()
+    (a, ends_a, fresh_a), (b, ends_b, fresh_b) = runs
+    assert fresh_a >= 3 and fresh_b == 0 and "collision" in ends_a
+    assert ends_a == ends_b
+    np.testing.assert_array_equal(a, b)

@@ -92,7 +92,7 @@ class WBCEnv(gym.Env):
         self.lidar.calibrate(LASER_OFFSETS_M)
         self.scan_z = BASE_Z_M + LASER_OFFSETS_M[0][2]
         self.planner = HPFPlanner(cells_per_m=self.hpf_cells_per_m, progress=self.path_progress)
-        self._goal_marker = self.world.add_marker(0.04, (0.1, 0.8, 0.2, 1.0))
+        self.world.build(self._make_marker)
 
         self.action_space = gym.spaces.MultiDiscrete([self.robot_p.n_bins] * 5)
         self.obs_norm_low, self.obs_norm_high = self._norm_bounds()
@@ -249,6 +249,11 @@ class WBCEnv(gym.Env):
         timing = {"hpf": t_hpf, "total": time.perf_counter() - t_start}
         return obs, {"tolerance_m": self.tolerance_m, "path_length_m": self.path.length, "proceed": proceed,
                      "timing_s": timing}
+
+    def _make_marker(self) -> None:
+        self._goal_marker = self.world.add_marker(0.04, (0.1, 0.8, 0.2, 1.0))
+        if getattr(self, "scene", None) is not None:
+            self.world.move(self._goal_marker, self.scene.goal[:3])
 
     def _new_layout(self, rng: np.random.Generator) -> scenes.Scene:
         if self.scene_kind == "corridor":

@@ -354,17 +354,7 @@ class Robot:
     def __init__(self, world: World, params: RobotParams) -> None:
         self.world = world
         self.p = params
-        ped_center = (ARM_MOUNT_M[0], 0.0, CHASSIS_SIZE_M[2] + PEDESTAL_SIZE_M[2] / 2)
-        self.base_body = world.add_box_body((CHASSIS_SIZE_M, (0.0, 0.0, CHASSIS_SIZE_M[2] / 2)),
-                                            [(PEDESTAL_SIZE_M, ped_center), (RACK_SIZE_M, RACK_CENTER_M)],
-                                            BASE_RGBA, BASE_Z_M)
-        self.arm_body = world.load_urdf("franka_panda/panda.urdf")
-        # PyBullet places a base by its inertial frame; panda_link0's sits 5 cm above the URDF frame.
-        self._arm_com = world.inertial_offset(self.arm_body)
-        for j, v in enumerate(FIXED_ARM_Q):
-            world.set_joint(self.arm_body, j, v)
-        world.make_robot_bodies((self.base_body, self.arm_body),
-                                [(self.base_body, self.arm_body, 1, link) for link in RACK_SELF_COLLISION_LINKS])
+        world.build(self._make_bodies)
         self._calibrate_planar_arm()
         self.lower = np.array(params.joint_lower_rad)
         self.upper = np.array(params.joint_upper_rad)
@@ -385,6 +375,22 @@ class Robot:
         self.state, self.row = state, row
 
     # ------------------------------------------------------------------ construction
+    def _make_bodies(self) -> None:
+        """The base (chassis, pedestal, rack) and the Panda in the world; again after the world's fresh start."""
+        w = self.world
+        ped_center = (ARM_MOUNT_M[0], 0.0, CHASSIS_SIZE_M[2] + PEDESTAL_SIZE_M[2] / 2)
+        self.base_body = w.add_box_body((CHASSIS_SIZE_M, (0.0, 0.0, CHASSIS_SIZE_M[2] / 2)),
+                                        [(PEDESTAL_SIZE_M, ped_center), (RACK_SIZE_M, RACK_CENTER_M)],
+                                        BASE_RGBA, BASE_Z_M)
+        self.arm_body = w.load_urdf("franka_panda/panda.urdf")
+        # PyBullet places a base by its inertial frame; panda_link0's sits 5 cm above the URDF frame.
+        self._arm_com = w.inertial_offset(self.arm_body)
+        for j, v in enumerate(FIXED_ARM_Q):
+            w.set_joint(self.arm_body, j, v)
+        w.make_robot_bodies((self.base_body, self.arm_body),
+                            [(self.base_body, self.arm_body, 1, link) for link in RACK_SELF_COLLISION_LINKS])
+        self._synced = False  # the new bodies stand at the origin until the next query syncs them
+
     FLOOR_Q1_CELLS, FLOOR_Q4_CELLS, FLOOR_MARGIN_RAD = 73, 49, 0.03
 
     def _q4_floor(self) -> tuple[np.ndarray, np.ndarray]:

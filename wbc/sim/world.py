@@ -58,21 +58,50 @@ def _silenced_stdout():
         os.close(devnull)
 
 
-class World:
-    """A PyBullet DIRECT client with the scene's boxes addressed as one group."""
+# PyBullet frees neither a removed body's memory nor a collision or visual shape's (removeCollisionShape included;
+# measured: ~0.1 MiB per Corridor-env layout, whose obstacles have sizes of their own), which over a long training
+# run grows each sim's client by gigabytes. Every this many new layouts the world is emptied with resetSimulation,
+# which does free it, and its bodies are built again in their first order (so they get their first ids back).
+FRESH_START_EVERY = 200
 
-    def __init__(self) -> None:
+
+class World:
+    """A PyBullet DIRECT client with the scene's boxes addressed as one group. The robot's bodies and markers are
+    made by builders (`build`), which run again after each fresh start of the client (`FRESH_START_EVERY`)."""
+
+    def __init__(self, fresh_start_every: int = FRESH_START_EVERY) -> None:
         with _silenced_stdout():
             self.client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.client.setGravity(0, 0, 0)
         self._scene_bodies: list[int] = []
         self._shapes: dict[tuple, tuple[int, int]] = {}
+        self._builders: list = []
+        self.fresh_start_every = fresh_start_every
+        self._layouts = 0  # scenes set since the client was last emptied
+        self.fresh_starts = 0
+
+    def build(self, builder) -> None:
+        """Run `builder()` (it makes bodies in this world) now, and again after every fresh start, in order."""
+        self._builders.append(builder)
+        builder()
+
+    def _fresh_start(self) -> None:
+        c = self.client
+        c.resetSimulation()
+        c.setGravity(0, 0, 0)
+        self._scene_bodies, self._shapes, self._layouts = [], {}, 0
+        self.fresh_starts += 1
+        for builder in self._builders:
+            builder()
 
     # ------------------------------------------------------------------ scene
     def set_boxes(self, boxes: tuple[Box, ...]) -> None:
         """Replace the scene by these boxes (static bodies in the scene collision group)."""
         c = self.client
+        if self._layouts >= self.fresh_start_every:
+            self._fresh_start()
+        self._layouts += 1
         for b in self._scene_bodies:
             c.removeBody(b)
         self._scene_bodies = []
