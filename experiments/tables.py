@@ -8,6 +8,7 @@
     python experiments/tables.py evals experiments/results/paper_protocol      [--out experiments/results]
     python experiments/tables.py resumes experiments/results/paper_protocol    [--step 3e5] [--out ...]
     python experiments/tables.py ablation experiments/results/ablation         [--out experiments/results]
+    python experiments/tables.py frames_to <dir> [<dir> ...] [--levels 0.3 0.6] [--tolerance 0.5] [--name ...]
 
 Each run directory of a sweep holds .hydra/config.yaml (reward, seed, budget) and eval-<env>.json (from training's
 after-training evaluation or `python -m wbc.evaluate`); `<sweep>/scripted/eval-<env>.json` holds the scripted
@@ -34,6 +35,12 @@ end-effector-to-goal distance of the unsuccessful ones, with the checkpoint's fr
 `ablation`: the sweep of conf/experiment/ablation.yaml, one row per setting moved back to the paper's value: frames
 to 50 % and 90 % training success over 200 episodes per seed and their median, and what the row changed (read off
 the runs' configs).
+
+`frames_to`: every run of one or more directories (labelled `<directory>/<run>`), finished or not: the frame at
+which the success over its last `--window` training episodes at tolerance `--tolerance` first reaches each of
+`--levels` ("not reached" with the run's frames otherwise), the frames it trained at that tolerance, the frame at
+which its ADR first reached each of `--reach`, and the smallest tolerance it reached: issue 22's comparison of
+Corridor-env settings.
 
 `resumes`: for every resume of a run (segments.csv), how the episodes of the `--step` frames before and after it
 ended, their total-variation distance, and the same distance at the run's other boundaries for comparison. A resume
@@ -455,6 +462,41 @@ def ablation_table(sweep: Path, levels: tuple[float, ...] = (0.5, 0.9), window: 
     return "\n".join(lines) + "\n", rows
 
 
+def frames_to_table(dirs: list[Path], levels: tuple[float, ...], tolerance: float, window: int,
+                    reach: tuple[float, ...] = ()) -> tuple[str, list[dict]]:
+    """Markdown and rows of `frames_to` (module docstring): one row per run under `dirs`, in the given order."""
+    rows = []
+    for sweep in dirs:
+        for d in sorted(p for p in sweep.iterdir() if (p / "episodes.csv").is_file()):
+            eps, its = read_rows(d / "episodes.csv"), [r for r in read_rows(d / "metrics.csv") if r.get("frames")]
+            if not its:
+                continue
+            at = [e for e in eps if abs(float(e["tolerance"]) - tolerance) < 1e-6]
+            rows.append({"run": f"{sweep.name}/{d.name}", "frames": int(its[-1]["frames"]),
+                         "frames_at_tolerance": int(float(at[-1]["frame"])) if at else 0,
+                         "episodes_at_tolerance": len(at),
+                         "smallest_tolerance_m": min(float(r["adr/tolerance"]) for r in its),
+                         **{f"to_{lv:g}": frames_to(at, lv, window) for lv in levels},
+                         **{f"tolerance_{t:g}_at": next((int(r["frames"]) for r in its
+                                                         if float(r["adr/tolerance"]) <= t + 1e-9), None)
+                            for t in reach}})
+    lines = [f"# Frames to {' / '.join(f'{100 * lv:g} %' for lv in levels)} training success at {tolerance:g} m: "
+             f"`python experiments/tables.py frames_to {' '.join(str(d) for d in dirs)}`", "",
+             f"Success over the last {window} training episodes that ended at tolerance {tolerance:g} m (episodes.csv); "
+             "not reached: within the frames the run trained there (the ADR moves on once the ADR window's success "
+             "passes its threshold, so a run that shrank its tolerance has no later episodes at this one).", "",
+             "| run | frames | frames at this tolerance | " + " | ".join(f"to {100 * lv:g} %" for lv in levels)
+             + "".join(f" | ADR at {t:g} m" for t in reach) + " | smallest tolerance |",
+             "|---|---|---|" + "---|" * (len(levels) + len(reach) + 1)]
+    for r in rows:
+        cells = ["not reached" if r[f"to_{lv:g}"] is None else f"{r[f'to_{lv:g}'] / 1e6:.2f}M" for lv in levels]
+        cells += ["not reached" if r[f"tolerance_{t:g}_at"] is None else f"{r[f'tolerance_{t:g}_at'] / 1e6:.2f}M"
+                  for t in reach]
+        lines.append(f"| {r['run']} | {r['frames'] / 1e6:.2f}M | {r['frames_at_tolerance'] / 1e6:.2f}M | "
+                     + " | ".join(cells) + f" | {r['smallest_tolerance_m']:.3f} m |")
+    return "\n".join(lines) + "\n", rows
+
+
 # the ablation sweep's rows in the order of conf/experiment/ablation.yaml (others follow, by name)
 ABLATIONS = ("none", "obs_norm", "reward_norm", "gamma", "gae_lambda", "epochs", "net", "init", "lr_schedule")
 
@@ -612,8 +654,9 @@ def evals_table(sweep: Path) -> tuple[str, list[dict]]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("kind", choices=["table1", "table2", "segments", "windows", "evals", "resumes", "ablation"])
-    ap.add_argument("sweep", type=Path)
+    ap.add_argument("kind", choices=["table1", "table2", "segments", "windows", "evals", "resumes", "ablation",
+                                     "frames_to"])
+    ap.add_argument("sweep", type=Path, nargs="+", help="the sweep directory (frames_to: one or more)")
     ap.add_argument("--out", type=Path, default=Path("experiments/results"))
     ap.add_argument("--label", default=None,
                     help="method name of learned rows, e.g. '{reward} (paper protocol, {frames_m})'; fields: reward, "
@@ -621,9 +664,22 @@ def main() -> None:
     ap.add_argument("--name", default=None, help="output file stem (default: <kind>_<budget or directory name>)")
     ap.add_argument("--step", type=float, default=None,
                     help="windows: frames per window (default 3e6); resumes: frames each side (default 3e5)")
+    ap.add_argument("--levels", type=float, nargs="+", default=[0.3, 0.6], help="frames_to: success levels")
+    ap.add_argument("--tolerance", type=float, default=0.5, help="frames_to: the episodes' tolerance (m)")
+    ap.add_argument("--window", type=int, default=200, help="frames_to: training episodes per success rate")
+    ap.add_argument("--reach", type=float, nargs="*", default=[], help="frames_to: tolerances (m) whose first "
+                    "reaching by the ADR gets a column")
     args = ap.parse_args()
-    if not args.sweep.is_dir():
-        ap.error(f"sweep directory {args.sweep} does not exist")
+    for d in args.sweep:
+        if not d.is_dir():
+            ap.error(f"sweep directory {d} does not exist")
+    if args.kind != "frames_to":
+        if len(args.sweep) > 1:
+            ap.error(f"{args.kind} reads one sweep directory, got {len(args.sweep)}")
+        args.sweep = args.sweep[0]
+    elif not all(0 < lv <= 1 for lv in args.levels) or args.tolerance <= 0 or args.window < 1:
+        ap.error(f"frames_to: --levels {args.levels} must lie in (0, 1], --tolerance {args.tolerance:g} be "
+                 f"positive and --window {args.window} at least 1")
     if args.label is not None:
         try:
             args.label.format(reward="", agent="", budget="", frames_m="")
@@ -633,7 +689,12 @@ def main() -> None:
         args.step = 3e5 if args.kind == "resumes" else 3e6
     if args.step <= 0:
         ap.error(f"--step {args.step:g}: must be a positive number of frames")
-    if args.kind == "ablation":
+    if args.kind == "frames_to":
+        md, rows = frames_to_table(args.sweep, tuple(args.levels), args.tolerance, args.window, tuple(args.reach))
+        if not rows:
+            ap.error(f"no run under {', '.join(map(str, args.sweep))} has episodes.csv and iterations in metrics.csv")
+        name = "frames_to_" + "-".join(d.name for d in args.sweep)
+    elif args.kind == "ablation":
         md, rows = ablation_table(args.sweep)
         if not rows:
             ap.error(f"no run under {args.sweep} has a .hydra/config.yaml and iterations in its metrics.csv")

@@ -296,3 +296,26 @@ def test_ablation_table_frames_to_each_level_and_what_a_row_changed(tmp_path):
     gamma_row = lines["gamma"].split(" | ")
     assert gamma_row[1] == "gamma: 0.99 -> 0.999"
     assert gamma_row[3] == "–" and gamma_row[5] == "never / not yet (1.00M)"  # an unfinished seed: no median yet
+
+
+def test_frames_to_counts_only_the_episodes_at_the_tolerance_and_when_the_adr_reached_each_value(tmp_path):
+    """frames_to: the success rate is over the episodes that ended at --tolerance (once the ADR moves on, later
+    episodes belong to another tolerance), and the ADR columns give the first iteration at or below each value."""
+    a, b = tmp_path / "setting_a", tmp_path / "setting_b"
+    for d, rows, tols in ((a / "clamp-s0", [(1, 0.5), (1, 0.5), (0, 0.5), (1, 0.5), (0, 0.482), (0, 0.482)],
+                           [(1000, 0.5), (5000, 0.482), (9000, 0.464)]),
+                          (b / "clamp-s0", [(0, 0.5), (0, 0.5), (1, 0.5), (0, 0.5)], [(1000, 0.5), (5000, 0.5)])):
+        d.mkdir(parents=True)
+        (d / "episodes.csv").write_text("frame,success,tolerance\n" + "".join(
+            f"{1000 * (i + 1)},{s},{t}\n" for i, (s, t) in enumerate(rows)))
+        (d / "metrics.csv").write_text("iteration,frames,adr/tolerance\n" + "".join(
+            f"{i + 1},{f},{t}\n" for i, (f, t) in enumerate(tols)))
+    md, rows = tables.frames_to_table([a, b], levels=(0.5, 1.0), tolerance=0.5, window=2, reach=(0.47,))
+    r = {x["run"]: x for x in rows}
+    assert r["setting_a/clamp-s0"]["to_0.5"] == 2000 and r["setting_a/clamp-s0"]["to_1"] == 2000  # 2 episodes in
+    assert r["setting_a/clamp-s0"]["episodes_at_tolerance"] == 4  # the 0.482 m episodes are not counted
+    assert r["setting_a/clamp-s0"]["tolerance_0.47_at"] == 9000
+    assert r["setting_a/clamp-s0"]["smallest_tolerance_m"] == 0.464
+    assert r["setting_b/clamp-s0"]["to_0.5"] == 3000 and r["setting_b/clamp-s0"]["to_1"] is None
+    assert r["setting_b/clamp-s0"]["tolerance_0.47_at"] is None
+    assert "| setting_b/clamp-s0 | 0.01M | 0.00M | 0.00M | not reached | not reached | 0.500 m |" in md
