@@ -1,0 +1,2 @@
+- resume=experiments/results/table1_learn/clamp-s0
+- progress=false

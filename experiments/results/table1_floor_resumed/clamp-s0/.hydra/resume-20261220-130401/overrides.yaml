@@ -1,0 +1,1 @@
+- resume=experiments/results/table1_learn/clamp-s0

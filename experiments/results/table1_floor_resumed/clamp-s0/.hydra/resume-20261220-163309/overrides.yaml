@@ -1,0 +1,5 @@
+- resume=experiments/results/table1_floor_resumed/clamp-s0
+- reward.self_collision_floor=true
+- progress=false
+- budget.learner_threads=1
+- evaluation.workers=1
