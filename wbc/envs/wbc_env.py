@@ -250,10 +250,8 @@ class WBCEnv(gym.Env):
         return obs, {"tolerance_m": self.tolerance_m, "path_length_m": self.path.length, "proceed": proceed,
                      "timing_s": timing}
 
-    def _make_marker(self) -> None:
+    def _make_marker(self) -> None:  # placed at each scene's goal by `_set_scene`
         self._goal_marker = self.world.add_marker(0.04, (0.1, 0.8, 0.2, 1.0))
-        if getattr(self, "scene", None) is not None:
-            self.world.move(self._goal_marker, self.scene.goal[:3])
 
     def _new_layout(self, rng: np.random.Generator) -> scenes.Scene:
         if self.scene_kind == "corridor":

@@ -13,6 +13,7 @@ import ctypes
 import math
 import os
 import sys
+from collections.abc import Callable
 
 import numpy as np
 import pybullet
@@ -76,12 +77,12 @@ class World:
         self.client.setGravity(0, 0, 0)
         self._scene_bodies: list[int] = []
         self._shapes: dict[tuple, tuple[int, int]] = {}
-        self._builders: list = []
+        self._builders: list[Callable[[], None]] = []
         self.fresh_start_every = fresh_start_every
         self._layouts = 0  # scenes set since the client was last emptied
         self.fresh_starts = 0
 
-    def build(self, builder) -> None:
+    def build(self, builder: Callable[[], None]) -> None:
         """Run `builder()` (it makes bodies in this world) now, and again after every fresh start, in order."""
         self._builders.append(builder)
         builder()
