@@ -70,7 +70,7 @@ class World:
     """A PyBullet DIRECT client with the scene's boxes addressed as one group. The robot's bodies and markers are
     made by builders (`build`), which run again after each fresh start of the client (`FRESH_START_EVERY`)."""
 
-    def __init__(self, fresh_start_every: int = FRESH_START_EVERY) -> None:
+    def __init__(self) -> None:
         with _silenced_stdout():
             self.client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
@@ -78,7 +78,7 @@ class World:
         self._scene_bodies: list[int] = []
         self._shapes: dict[tuple, tuple[int, int]] = {}
         self._builders: list[Callable[[], None]] = []
-        self.fresh_start_every = fresh_start_every
+        self.fresh_start_every = FRESH_START_EVERY
         self._layouts = 0  # scenes set since the client was last emptied
         self.fresh_starts = 0
 
