@@ -40,6 +40,38 @@ def test_one_categorical_per_dimension(ac):
     assert ac.critic(td)["state_value"].shape == (7, 1)
 
 
+@pytest.mark.parametrize("net", ["paper", "mlp"])
+def test_the_lean_loss_is_the_tensordict_actors_loss(net):
+    """`make_loss` (the plain-tensor `loss_policy`, `functional=False`) against ClipPPOLoss on the actor's TensorDict
+    modules in TorchRL's default functional mode: the same loss terms, the same gradients and the same parameters
+    in the same order (the optimiser's state in a checkpoint is per position)."""
+    from torchrl.objectives import ClipPPOLoss
+
+    torch.manual_seed(0)
+    ac = make_actor_critic(torch.zeros(412), torch.ones(412), net=net)
+    n = 64
+    td = TensorDict({"observation": torch.rand(n, 412)}, batch_size=[n])
+    with torch.no_grad():
+        ac.actor(td)
+    td["advantage"] = torch.randn(n, 1)
+    td["value_target"] = torch.randn(n, 1)
+    lean, _ = make_loss(ac, AGENT)
+    plain = ClipPPOLoss(ac.actor, ac.value_head, clip_epsilon=0.2, entropy_coeff=0.00376, critic_coeff=0.5,
+                        loss_critic_type="l2", normalize_advantage=True)
+    assert [id(p) for p in lean.parameters()] == [id(p) for p in plain.parameters()]
+    outs, grads = [], []
+    for loss in (lean, plain):
+        ac.module.zero_grad()
+        out = loss(td.clone())
+        (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).backward()
+        outs.append(out)
+        grads.append([p.grad.clone() for p in loss.parameters()])
+    for k in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction"):
+        torch.testing.assert_close(outs[0][k], outs[1][k], rtol=0, atol=0)
+    for a, b in zip(*grads):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+
+
 def test_single_trunk_pass_loss_has_the_two_pass_gradients(ac):
     from torchrl.objectives import ClipPPOLoss
 

@@ -281,6 +281,28 @@ class SamplingPolicy(TensorDictModuleBase):
         return tensordict
 
 
+class LossPolicy(TensorDictModuleBase):
+    """ClipPPOLoss's actor: `get_dist(td)` through the same modules as `ActorCritic.actor` (the same distribution)
+    as plain tensor calls, writing "hidden" for the value head that the loss runs next. TorchRL's loss takes any
+    module with `get_dist`; the actor's nested TensorDict modules cost more per minibatch than a 64 x 64 MLP's
+    forward (benchmarks.md)."""
+
+    def __init__(self, common_net: nn.Module, policy_net: nn.Module) -> None:
+        super().__init__()
+        self.common_net, self.policy_net = common_net, policy_net
+        self.in_keys = ["observation"]
+        self.out_keys = ["hidden", "logits"]
+
+    def get_dist(self, tensordict) -> MultiCategorical:
+        hidden = self.common_net(tensordict.get("observation"))
+        tensordict.set("hidden", hidden)
+        return MultiCategorical(self.policy_net(hidden))
+
+    def forward(self, tensordict):
+        tensordict.set("logits", self.get_dist(tensordict).base_dist.logits)
+        return tensordict
+
+
 @dataclass
 class ActorCritic:
     """The modules of one actor-critic.
@@ -300,6 +322,7 @@ class ActorCritic:
     common_net: nn.Module
     policy_net: nn.Module
     collector_policy: SamplingPolicy  # the actor as plain tensor calls (same outputs and random draws as `actor`)
+    loss_policy: LossPolicy  # the actor's distribution as plain tensor calls, for ClipPPOLoss
 
     def parameters(self):
         return self.module.parameters()
@@ -350,7 +373,7 @@ def make_actor_critic(obs_low, obs_high, n_dims: int = 5, n_bins: int = 5, cfg: 
     sampling = SamplingPolicy(common_net, policy_net, policy.default_interaction_type)
     return ActorCritic(module, actor, module.get_value_operator(),
                        ValueOperator(module.get_value_head().module, in_keys=["hidden"]), norm, common_net, policy_net,
-                       sampling)
+                       sampling, LossPolicy(common_net, policy_net))
 
 
 def actor_critic_for(sim, agent: dict) -> ActorCritic:
