@@ -40,31 +40,46 @@ def test_one_categorical_per_dimension(ac):
     assert ac.critic(td)["state_value"].shape == (7, 1)
 
 
-@pytest.mark.parametrize("net", ["paper", "mlp"])
-def test_the_lean_loss_is_the_tensordict_actors_loss(net):
-    """`make_loss` (the plain-tensor `loss_policy`, `functional=False`) against ClipPPOLoss on the actor's TensorDict
-    modules in TorchRL's default functional mode: the same loss terms, the same gradients and the same parameters
-    in the same order (the optimiser's state in a checkpoint is per position)."""
-    from torchrl.objectives import ClipPPOLoss
-
-    torch.manual_seed(0)
-    ac = make_actor_critic(torch.zeros(412), torch.ones(412), net=net)
-    n = 64
+def _loss_batch(ac, n: int = 64) -> TensorDict:
+    """Observations with the actor's actions and log-probs, random advantages and value targets."""
     td = TensorDict({"observation": torch.rand(n, 412)}, batch_size=[n])
     with torch.no_grad():
         ac.actor(td)
     td["advantage"] = torch.randn(n, 1)
     td["value_target"] = torch.randn(n, 1)
+    return td
+
+
+def _clip_ppo(actor, critic):
+    """ClipPPOLoss with AGENT's settings over the given TensorDict modules, TorchRL's default functional mode."""
+    from torchrl.objectives import ClipPPOLoss
+
+    return ClipPPOLoss(actor, critic, clip_epsilon=0.2, entropy_coeff=0.00376, critic_coeff=0.5,
+                       loss_critic_type="l2", normalize_advantage=True)
+
+
+def _backward(ac, loss, td: TensorDict) -> TensorDict:
+    """The loss's terms on a copy of `td`, their sum backpropagated into zeroed gradients."""
+    ac.module.zero_grad()
+    out = loss(td.clone())
+    (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).backward()
+    return out
+
+
+@pytest.mark.parametrize("net", ["paper", "mlp"])
+def test_the_lean_loss_is_the_tensordict_actors_loss(net):
+    """`make_loss` (the plain-tensor `loss_policy`, `functional=False`) against ClipPPOLoss on the actor's TensorDict
+    modules in TorchRL's default functional mode: the same loss terms, the same gradients and the same parameters
+    in the same order (the optimiser's state in a checkpoint is per position)."""
+    torch.manual_seed(0)
+    ac = make_actor_critic(torch.zeros(412), torch.ones(412), net=net)
+    td = _loss_batch(ac)
     lean, _ = make_loss(ac, AGENT)
-    plain = ClipPPOLoss(ac.actor, ac.value_head, clip_epsilon=0.2, entropy_coeff=0.00376, critic_coeff=0.5,
-                        loss_critic_type="l2", normalize_advantage=True)
+    plain = _clip_ppo(ac.actor, ac.value_head)
     assert [id(p) for p in lean.parameters()] == [id(p) for p in plain.parameters()]
     outs, grads = [], []
     for loss in (lean, plain):
-        ac.module.zero_grad()
-        out = loss(td.clone())
-        (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).backward()
-        outs.append(out)
+        outs.append(_backward(ac, loss, td))
         grads.append([p.grad.clone() for p in loss.parameters()])
     for k in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction"):
         torch.testing.assert_close(outs[0][k], outs[1][k], rtol=0, atol=0)
@@ -73,22 +88,12 @@ def test_the_lean_loss_is_the_tensordict_actors_loss(net):
 
 
 def test_single_trunk_pass_loss_has_the_two_pass_gradients(ac):
-    from torchrl.objectives import ClipPPOLoss
-
-    n = 64
-    td = TensorDict({"observation": torch.rand(n, 412)}, batch_size=[n])
-    with torch.no_grad():
-        ac.actor(td)
-    td["advantage"] = torch.randn(n, 1)
-    td["value_target"] = torch.randn(n, 1)
+    td = _loss_batch(ac)
     fast, _ = make_loss(ac, AGENT)
-    slow = ClipPPOLoss(ac.actor, ac.critic, clip_epsilon=0.2, entropy_coeff=0.00376, critic_coeff=0.5,
-                       loss_critic_type="l2", normalize_advantage=True)
+    slow = _clip_ppo(ac.actor, ac.critic)
     grads = []
     for loss in (fast, slow):
-        ac.module.zero_grad()
-        out = loss(td.clone())
-        (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).backward()
+        _backward(ac, loss, td)
         grads.append(torch.cat([p.grad.flatten() for p in ac.parameters()]))
     torch.testing.assert_close(grads[0], grads[1], atol=1e-6, rtol=1e-5)
     assert {id(p) for p in fast.parameters()} == {id(p) for p in ac.parameters()}  # the optimiser moves the policy
