@@ -17,9 +17,9 @@ def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
 
     `ac` is a `wbc.agent.models.ActorCritic`: the loss uses its `loss_policy` (the actor's distribution as plain
     tensor calls) and its value head (the trunk runs once per minibatch), GAE its full critic. `functional=False`:
-    the loss runs the modules' own parameters instead of swapping a copy of them in on every call; with the lean
-    policy a 64 x 64 MLP's update ran 1.06-1.09x faster, the same losses (benchmarks.md). The optimiser's parameter
-    order is the actor's then the value head's either way (checkpoints of either load into the other)."""
+    the loss runs the modules' own parameters instead of swapping a copy of them in on every call (less per-call
+    overhead around a small network: experiments/bench/learner_update.py). The losses, gradients and the
+    optimiser's parameter order are those of ClipPPOLoss over the TensorDict actor (tests/agent/test_models.py)."""
     loss = ClipPPOLoss(
         ac.loss_policy, ac.value_head,
         functional=False,
