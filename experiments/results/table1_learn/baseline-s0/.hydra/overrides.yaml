@@ -1,0 +1,5 @@
+- +experiment=table1_learn
+- reward=baseline
+- seed=0
+- progress=false
+- budget.learner_threads=1
