@@ -1,0 +1,3 @@
+- resume=experiments/results/table1_floor/clamp-s0
+- progress=false
+- budget.learner_threads=1

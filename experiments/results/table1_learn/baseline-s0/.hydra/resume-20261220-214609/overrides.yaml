@@ -1,0 +1,3 @@
+- resume=experiments/results/table1_learn/baseline-s0
+- progress=false
+- budget.learner_threads=1
