@@ -19,28 +19,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from runio import read_rows
+from runio import compose, read_rows
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
 FIRST_LAST_FRACTION = 0.1
 PASS_LAST = 0.8
 PASS_GAIN = 0.3
-
-
-def compose(overrides: list[str]) -> dict:
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
-    from omegaconf import OmegaConf
-
-    from wbc import config as schema
-
-    schema.register()
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        cfg = hydra_compose(config_name="config", overrides=["+experiment=learn_check", *overrides])
-    problem = schema.check(cfg)
-    if problem:
-        raise SystemExit(f"error: {problem}")
-    return OmegaConf.to_container(cfg, resolve=True)
 
 
 def sabotage(kind: str) -> None:
@@ -88,7 +71,7 @@ def main() -> int:
     ap.add_argument("--run-dir", type=Path, help="where the run writes (default: a temporary directory)")
     ap.add_argument("overrides", nargs="*", help="extra config overrides, e.g. seed=1")
     args = ap.parse_args()
-    cfg = compose(args.overrides)
+    cfg = compose(["+experiment=learn_check", *args.overrides])
     import torch.multiprocessing as mp
 
     from wbc.evaluation import evaluate, eval_env_cfg

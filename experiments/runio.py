@@ -1,5 +1,6 @@
-"""Reading run directories for experiments/: one CSV reader, one binning of rows into windows of frames, and the
-frame at which a training success rate first reaches a level.
+"""Reading run directories for experiments/: one CSV reader, one binning of rows into windows of frames, the
+frame at which a training success rate first reaches a level, and the run config that `python -m wbc.run
+<overrides>` would compose (checked as `wbc.run` checks it), for scripts that train or time in their own process.
 
     rows = read_rows(run / "episodes.csv")                 # [] if the file is missing
     for lo, hi, part in frame_windows(rows, 250_000):      # episodes with lo < frame <= hi
@@ -11,6 +12,8 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 from typing import Iterator
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
 def read_rows(path: Path) -> list[dict]:
@@ -52,3 +55,20 @@ def frames_to(episodes: list[dict], level: float, window: int) -> int | None:
         if i + 1 >= window and s / window >= level:
             return int(float(episodes[i]["frame"]))
     return None
+
+
+def compose(overrides: list[str]) -> dict:
+    """The resolved run config of `python -m wbc.run <overrides>`; a bad key or value exits with a one-line error."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from wbc import config as schema
+
+    schema.register()
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = hydra_compose(config_name="config", overrides=overrides)
+    problem = schema.check(cfg)
+    if problem:
+        raise SystemExit(f"error: {problem}")
+    return OmegaConf.to_container(cfg, resolve=True)

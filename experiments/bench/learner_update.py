@@ -26,7 +26,7 @@ import torch
 from torchrl.objectives import ClipPPOLoss
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from learn_check import CONF  # noqa: E402
+from runio import compose  # noqa: E402
 
 from wbc.agent.learner import PPOLearner, Sizes  # noqa: E402
 from wbc.agent.ppo import make_optimizer  # noqa: E402
@@ -36,19 +36,6 @@ from wbc.train import env_cfg  # noqa: E402
 
 PRESETS = {"mlp": ["agent=ppo_fast", "env=gap", "reward=clamp", "budget=compare"],
            "paper": ["+experiment=table1_floor", "reward=clamp", "hydra.mode=RUN"]}
-
-
-def compose(overrides: list[str]) -> dict:
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
-    from omegaconf import OmegaConf
-
-    from wbc import config as schema
-
-    schema.register()
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        cfg = hydra_compose(config_name="config", overrides=overrides)
-    return OmegaConf.to_container(cfg, resolve=True)
 
 
 def tensordict_actor_loss(learner: PPOLearner) -> None:
