@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # TEST_WORKERS=0 runs the suite in this process
 TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); echo $$(( n < 8 ? n : 8 )))
 
-.PHONY: help install test test-all run train scripted bench time-to-result learn-check table1 table2 tables plots paper-protocol \
+.PHONY: help install test test-all run train scripted bench time-to-result learn-check table1 table1-learn table2 tables plots paper-protocol \
 	paper-protocol-report clean
 
 help:  ## list targets
@@ -83,6 +83,20 @@ table2: $(STAMP)  ## Table II sweep (Gap-env-train, both rewards x 2 seeds), eva
 		out=$(SWEEP2)/scripted/eval-gap_test.json
 	$(PY) experiments/tables.py table2 $(SWEEP2) --out $(RESULTS)
 	$(PY) experiments/plots.py $(SWEEP2) --out $(RESULTS) --name table2_$(budget)
+
+# ---- Table I under protocol=learn (issue 22): clamp with the self-collision floor (conf/experiment/table1_floor.yaml)
+# and the baseline (table1_learn.yaml), 3 seeds each, 12.3M frames per run, one run per core; ~5-8 h per run on
+# 2 cores, resumable (rerun the target: resume=auto). Each run evaluates itself at the end (100 episodes per cell).
+T1 = $(RESULTS)/table1_floor $(RESULTS)/table1_learn
+T1_ARGS ?= hydra/launcher=joblib hydra.launcher.n_jobs=2 budget.learner_threads=1 progress=false
+
+table1-learn: $(STAMP)  ## Table I with the agent that learns Corridor-env (days on 2 cores, resumable), table, figures
+	$(PY) -m wbc.run +experiment=table1_floor $(T1_ARGS)
+	$(PY) -m wbc.run +experiment=table1_learn hydra.sweeper.params.reward=baseline $(T1_ARGS)
+	test -f $(RESULTS)/table1_floor/scripted/eval-corridor.json || $(PY) -m wbc.evaluate policy=scripted \
+		eval_env=corridor tolerances=[0.5,0.2,0.1,0.07] episodes=100 out=$(RESULTS)/table1_floor/scripted/eval-corridor.json
+	$(PY) experiments/tables.py table1 $(T1) --out $(RESULTS) --name table1_learn --label '{reward} (learn, {frames_m})'
+	$(PY) experiments/plots.py $(T1) --out $(RESULTS) --name table1_learn_floor --paper-marks
 
 # ---- issue 11: the paper's protocol at its frame count (Gap-env, 30M frames, tolerance ADR only; hours, resumable).
 # `make paper-protocol reward=baseline` starts or continues (resume=auto) that reward's run in $(PP)/<reward>-s0 and

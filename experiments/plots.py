@@ -23,11 +23,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import yaml  # noqa: E402
-from runio import frame_windows, read_rows  # noqa: E402
+from runio import frame_windows, read_rows, reward_label  # noqa: E402
 
 from wbc.paper import PAPER, PAPER_FIG6  # noqa: E402
 
-COLOURS = {"baseline": "tab:blue", "clamp": "tab:red"}
+COLOURS = {"baseline": "tab:blue", "clamp": "tab:red", "clamp + floor": "tab:purple"}
 
 
 def find_runs(paths: list[Path]) -> list[Path]:
@@ -44,7 +44,7 @@ def _label(run: Path) -> tuple[str, str]:
     cfg_path = run / ".hydra" / "config.yaml"
     if cfg_path.is_file():
         cfg = yaml.safe_load(cfg_path.read_text())
-        return cfg["reward"]["name"], f"s{cfg['seed']}"
+        return reward_label(cfg["reward"]), f"s{cfg['seed']}"
     return run.name, ""
 
 

@@ -57,6 +57,13 @@ def frames_to(episodes: list[dict], level: float, window: int) -> int | None:
     return None
 
 
+def reward_label(reward: dict) -> str:
+    """A run's reward (its config's `reward` group) as tables and figures name it: the reward's name, and
+    `clamp + floor` where the clamp also keeps the arm off its rack (`self_collision_floor`, beyond the paper), so
+    that those runs get rows and colours of their own."""
+    return f"{reward['name']} + floor" if reward.get("self_collision_floor") else reward["name"]
+
+
 def compose(overrides: list[str]) -> dict:
     """The resolved run config of `python -m wbc.run <overrides>`; a bad key or value exits with a one-line error."""
     from hydra import compose as hydra_compose

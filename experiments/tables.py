@@ -1,6 +1,6 @@
 """Finished sweep directories -> the paper's Table I / Table II as Markdown and CSV.
 
-    python experiments/tables.py table1 multirun/table1_corridor/<budget> [--out experiments/results]
+    python experiments/tables.py table1 multirun/table1_corridor/<budget> [<sweep> ...] [--out experiments/results]
     python experiments/tables.py table2 multirun/table2_gap/<budget>      [--out experiments/results]
                                  [--label '{reward} (paper protocol, {frames_m})']
     python experiments/tables.py segments experiments/results/paper_protocol   [--out experiments/results]
@@ -59,7 +59,7 @@ from pathlib import Path
 
 import yaml
 from omegaconf import OmegaConf
-from runio import frame_windows, frames_to, read_rows
+from runio import frame_windows, frames_to, read_rows, reward_label
 
 from wbc.paper import PAPER, PAPER_BUDGET
 from wbc.runlog import iteration_seconds, paused_seconds
@@ -84,7 +84,8 @@ def load_runs(sweep: Path) -> tuple[list[dict], list[str]]:
         if not evals:
             missing.append(f"{d.name}: no eval-*.json (unfinished or failed)")
             continue
-        runs.append({"dir": d.name, "reward": cfg["reward"]["name"], "agent": cfg.get("agent", {}).get("name", "ppo"),
+        runs.append({"dir": d.name, "reward": reward_label(cfg["reward"]),
+                     "agent": cfg.get("agent", {}).get("name", "ppo"),
                      "seed": cfg["seed"], "wall_h": _wall_hours(d),
                      "budget": cfg["budget"]["name"], "frames": max(e.get("frames", 0) for e in evals.values()),
                      "target_frames": cfg["budget"]["frames"], "evals": evals})
@@ -196,10 +197,19 @@ def _fmt_aggregate(a: dict[str, float]) -> str:
             f"IQM {100 * a['iqm']:.0f}% [{100 * a['iqm_ci95'][0]:.0f}, {100 * a['iqm_ci95'][1]:.0f}]")
 
 
-def build(kind: str, sweep: Path, method_label: str | None = None) -> tuple[str, list[dict], dict]:
-    """`method_label`: the method column's format for learned rows, with {reward}, {agent}, {budget} and {frames_m}
-    (default: `{reward}` for the paper's agent, `{reward} ({agent})` for others)."""
-    runs, missing = load_runs(sweep)
+def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None) -> tuple[str, list[dict], dict]:
+    """`sweeps`: one sweep directory, or several whose runs are pooled (each run then named `<sweep>/<run>`; the
+    scripted controller's row from the first that has one). `method_label`: the method column's format for learned
+    rows, with {reward}, {agent}, {budget} and {frames_m} (default: `{reward}` for the paper's agent,
+    `{reward} ({agent})` for others)."""
+    sweeps = [sweeps] if isinstance(sweeps, Path) else list(sweeps)
+    runs, missing = [], []
+    for sweep in sweeps:
+        found, lacking = load_runs(sweep)
+        prefix = f"{sweep.name}/" if len(sweeps) > 1 else ""
+        runs += [{**r, "dir": prefix + r["dir"]} for r in found]
+        missing += [prefix + m for m in lacking]
+    sweep = next((d for d in sweeps if (d / "scripted").is_dir()), sweeps[0])
     if kind == "table1":
         tols = sorted({t for r in runs for e in r["evals"].values() for t in e["tolerances"]}, reverse=True) \
             or [0.5, 0.2, 0.1, 0.07]
@@ -257,7 +267,7 @@ def build(kind: str, sweep: Path, method_label: str | None = None) -> tuple[str,
                              **_aggregate_columns(None), "seeds": ""})
     budgets = sorted({r["budget"] for r in runs}) or ["?"]
     frames = sorted({r["frames"] for r in runs})
-    n_seeds = max((len([r for r in runs if r["reward"] == w]) for w in ("baseline", "clamp")), default=0)
+    n_seeds = max((len([r for r in runs if r["reward"] == w]) for w in {r["reward"] for r in runs}), default=0)
     eps = sorted({e["episodes"] for r in runs for e in r["evals"].values()})
     title = "Table I: success rate in Corridor-env against goal tolerance" if kind == "table1" else \
         "Table II: success rate in Gap-env"
@@ -656,7 +666,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("kind", choices=["table1", "table2", "segments", "windows", "evals", "resumes", "ablation",
                                      "frames_to"])
-    ap.add_argument("sweep", type=Path, nargs="+", help="the sweep directory (frames_to: one or more)")
+    ap.add_argument("sweep", type=Path, nargs="+", help="the sweep directory (frames_to, table1, table2: one or more, "
+                    "their runs pooled)")
     ap.add_argument("--out", type=Path, default=Path("experiments/results"))
     ap.add_argument("--label", default=None,
                     help="method name of learned rows, e.g. '{reward} (paper protocol, {frames_m})'; fields: reward, "
@@ -673,7 +684,7 @@ def main() -> None:
     for d in args.sweep:
         if not d.is_dir():
             ap.error(f"sweep directory {d} does not exist")
-    if args.kind != "frames_to":
+    if args.kind not in ("frames_to", "table1", "table2"):
         if len(args.sweep) > 1:
             ap.error(f"{args.kind} reads one sweep directory, got {len(args.sweep)}")
         args.sweep = args.sweep[0]

@@ -16,11 +16,12 @@ def _summary(rate, n=10):
             "terminations": {}, "mean_final_goal_dist_unsuccessful_m": None, "mean_episode_time_s": 1.0}
 
 
-def make_run(sweep: Path, reward: str, seed: int, rates: dict, env="gap", frames=2048, metrics=True):
+def make_run(sweep: Path, reward: str, seed: int, rates: dict, env="gap", frames=2048, metrics=True, floor=False):
     d = sweep / f"{reward}-s{seed}"
     (d / ".hydra").mkdir(parents=True)
     (d / ".hydra" / "config.yaml").write_text(yaml.safe_dump(
-        {"reward": {"name": reward}, "seed": seed, "budget": {"name": "smoke", "frames": frames}}))
+        {"reward": {"name": reward, "self_collision_floor": floor}, "seed": seed,
+         "budget": {"name": "smoke", "frames": frames}}))
     for e, per_tol in rates.items():
         res = {m: {t: _summary(r) for t, r in per_tol.items()} for m in ("sampled", "greedy")}
         (d / f"eval-{e}.json").write_text(json.dumps({"env": e, "frames": frames, "episodes": 10,
@@ -52,6 +53,20 @@ def test_table2_rows_means_and_missing(tmp_path):
     assert "| clamp | 70% [60, 80] · IQM 70% [60, 80] | 50% [40, 60] · IQM 50% [40, 60] | 2 |" in md
     assert clamp_gap["mean_ci95_lo"] == pytest.approx(0.6) and clamp_gap["iqm_ci95_hi"] == pytest.approx(0.8)
     assert next(r for r in rows if r["method"] == "baseline")["iqm"] == ""  # one seed: no aggregate
+
+
+def test_table1_pools_sweeps_and_gives_the_floor_its_own_rows(tmp_path):
+    floor, learn = tmp_path / "table1_floor", tmp_path / "table1_learn"
+    for seed, rate in ((0, 0.7), (1, 0.5)):
+        make_run(floor, "clamp", seed, {"corridor": {"0.5": rate, "0.07": rate / 2}}, floor=True)
+    make_run(learn, "clamp", 0, {"corridor": {"0.5": 0.4, "0.07": 0.1}})  # the clamp without the floor
+    make_run(learn, "baseline", 0, {"corridor": {"0.5": 0.3, "0.07": 0.0}})
+    md, rows, info = tables.build("table1", [floor, learn])
+    assert "| clamp + floor | 60% ± 14 | 30% ± 7 | 2 |" in md
+    assert "| clamp | 40% | 10% | 1 |" in md and "| baseline | 30% | 0% | 1 |" in md
+    assert "| table1_floor/clamp-s1 | 1 |" in md and "| table1_learn/baseline-s0 | 0 |" in md  # runs named by sweep
+    assert info["seeds"] == 2 and "paper (clamp)" in md
+    assert {r["method"] for r in rows} >= {"clamp + floor", "clamp + floor (greedy)", "clamp", "baseline"}
 
 
 def test_seed_aggregate_iqm_trims_the_outer_quarters():
