@@ -9,6 +9,7 @@
     python experiments/tables.py resumes experiments/results/paper_protocol    [--step 3e5] [--out ...]
     python experiments/tables.py ablation experiments/results/ablation         [--out experiments/results]
     python experiments/tables.py frames_to <dir> [<dir> ...] [--levels 0.3 0.6] [--tolerance 0.5] [--name ...]
+    python experiments/tables.py adr <dir> [<dir> ...]                         [--out ...]
 
 Each run directory of a sweep holds .hydra/config.yaml (reward, seed, budget) and eval-<env>.json (from training's
 after-training evaluation or `python -m wbc.evaluate`); `<sweep>/scripted/eval-<env>.json` holds the scripted
@@ -41,6 +42,11 @@ which the success over its last `--window` training episodes at tolerance `--tol
 `--levels` ("not reached" with the run's frames otherwise), the frames it trained at that tolerance, the frame at
 which its ADR first reached each of `--reach`, and the smallest tolerance it reached: issue 22's comparison of
 Corridor-env settings.
+
+`adr`: every move of the tolerance ADR of every run of one or more directories: when, from and to which tolerance,
+the ADR window's success that decided it, and the success of the training episodes that ended at the old tolerance
+during the iterations before the decision, with a per-run count of the shrinks taken while those episodes succeeded
+less often than the threshold (the window's noise rather than the policy's rate).
 
 `resumes`: for every resume of a run (segments.csv), how the episodes of the `--step` frames before and after it
 ended, their total-variation distance, and the same distance at the run's other boundaries for comparison. A resume
@@ -507,6 +513,57 @@ def frames_to_table(dirs: list[Path], levels: tuple[float, ...], tolerance: floa
     return "\n".join(lines) + "\n", rows
 
 
+def adr_moves_table(dirs: list[Path]) -> tuple[str, list[dict]]:
+    """Markdown and rows of `adr` (module docstring): one row per move of the tolerance ADR of every run under
+    `dirs`, and a summary per run."""
+    rows, summary = [], []
+    for sweep in dirs:
+        for d in sorted(p for p in sweep.iterdir() if (p / "metrics.csv").is_file() and (p / ".hydra").is_dir()):
+            cfg = yaml.safe_load((d / ".hydra" / "config.yaml").read_text())
+            adr = cfg.get("adr", {})
+            every, shrink_at = int(adr.get("update_every", 1)), float(adr.get("shrink_at", 0.63))
+            its = [r for r in read_rows(d / "metrics.csv") if r.get("frames") and r.get("adr/next_tolerance")]
+            eps = read_rows(d / "episodes.csv")
+            mine = []
+            for i, r in enumerate(its):
+                before, after = float(r["adr/tolerance"]), float(r["adr/next_tolerance"])
+                if abs(after - before) < 1e-9:
+                    continue
+                lo, hi = int(its[max(0, i - every)]["frames"]) if i >= every else 0, int(r["frames"])
+                ended = [e for e in eps if lo < float(e["frame"]) <= hi and abs(float(e["tolerance"]) - before) < 1e-6]
+                rate = sum(int(e["success"]) for e in ended) / len(ended) if ended else None
+                mine.append({"run": f"{sweep.name}/{d.name}", "frame": hi, "from_m": before, "to_m": after,
+                             "move": "shrink" if after < before else "grow",
+                             "window_success": float(r["adr/success_rate"]), "episodes": len(ended),
+                             "episode_success": rate, "shrink_at": shrink_at})
+            if not mine:
+                continue
+            rows += mine
+            shrinks = [m for m in mine if m["move"] == "shrink"]
+            rated = [m for m in shrinks if m["episode_success"] is not None]
+            summary.append((mine[0]["run"], len(shrinks), len(mine) - len(shrinks),
+                            sum(m["episode_success"] < shrink_at for m in rated), len(rated),
+                            statistics.median(m["window_success"] for m in shrinks) if shrinks else None,
+                            statistics.median(m["episode_success"] for m in rated) if rated else None))
+    lines = [f"# Moves of the tolerance ADR: `python experiments/tables.py adr {' '.join(str(d) for d in dirs)}`", "",
+             "A move is decided on the ADR's window (each sim's last `adr.window` episodes, pooled over the sims); "
+             "beside it, the success of every training episode that ended at the old tolerance during the "
+             "`adr.update_every` iterations before the decision (episodes.csv). A shrink on a window at the "
+             "threshold while those episodes succeed less often is a shrink on the window's noise.", "",
+             "| run | shrinks | grows | shrinks whose episodes succeeded below the threshold | median window success "
+             "at a shrink | median episode success at a shrink |", "|---|---|---|---|---|---|"]
+    for run, n_s, n_g, below, rated, win, ep in summary:
+        lines.append(f"| {run} | {n_s} | {n_g} | {below} of {rated} | {'-' if win is None else f'{100 * win:.0f} %'} | "
+                     f"{'-' if ep is None else f'{100 * ep:.0f} %'} |")
+    lines += ["", "| run | frame | move | tolerance | window success | episodes | their success |",
+              "|---|---|---|---|---|---|---|"]
+    for m in rows:
+        rate = "-" if m["episode_success"] is None else f"{100 * m['episode_success']:.0f} %"
+        lines.append(f"| {m['run']} | {m['frame'] / 1e6:.2f}M | {m['move']} | {m['from_m']:.3f} -> {m['to_m']:.3f} m | "
+                     f"{100 * m['window_success']:.0f} % | {m['episodes']} | {rate} |")
+    return "\n".join(lines) + "\n", rows
+
+
 # the ablation sweep's rows in the order of conf/experiment/ablation.yaml (others follow, by name)
 ABLATIONS = ("none", "obs_norm", "reward_norm", "gamma", "gae_lambda", "epochs", "net", "init", "lr_schedule")
 
@@ -665,7 +722,7 @@ def evals_table(sweep: Path) -> tuple[str, list[dict]]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("kind", choices=["table1", "table2", "segments", "windows", "evals", "resumes", "ablation",
-                                     "frames_to"])
+                                     "frames_to", "adr"])
     ap.add_argument("sweep", type=Path, nargs="+", help="the sweep directory (frames_to, table1, table2: one or more, "
                     "their runs pooled)")
     ap.add_argument("--out", type=Path, default=Path("experiments/results"))
@@ -684,7 +741,7 @@ def main() -> None:
     for d in args.sweep:
         if not d.is_dir():
             ap.error(f"sweep directory {d} does not exist")
-    if args.kind not in ("frames_to", "table1", "table2"):
+    if args.kind not in ("frames_to", "adr", "table1", "table2"):
         if len(args.sweep) > 1:
             ap.error(f"{args.kind} reads one sweep directory, got {len(args.sweep)}")
         args.sweep = args.sweep[0]
@@ -705,6 +762,11 @@ def main() -> None:
         if not rows:
             ap.error(f"no run under {', '.join(map(str, args.sweep))} has episodes.csv and iterations in metrics.csv")
         name = "frames_to_" + "-".join(d.name for d in args.sweep)
+    elif args.kind == "adr":
+        md, rows = adr_moves_table(args.sweep)
+        if not rows:
+            ap.error(f"no run under {', '.join(map(str, args.sweep))} has a move of its tolerance ADR in metrics.csv")
+        name = "adr_" + "-".join(d.name for d in args.sweep)
     elif args.kind == "ablation":
         md, rows = ablation_table(args.sweep)
         if not rows:

@@ -334,3 +334,26 @@ def test_frames_to_counts_only_the_episodes_at_the_tolerance_and_when_the_adr_re
     assert r["setting_b/clamp-s0"]["to_0.5"] == 3000 and r["setting_b/clamp-s0"]["to_1"] is None
     assert r["setting_b/clamp-s0"]["tolerance_0.47_at"] is None
     assert "| setting_b/clamp-s0 | 0.01M | 0.00M | 0.00M | not reached | not reached | 0.500 m |" in md
+
+
+def test_adr_moves_table_names_each_move_and_the_episodes_before_it(tmp_path):
+    run = tmp_path / "sweep" / "clamp-s0"
+    (run / ".hydra").mkdir(parents=True)
+    (run / ".hydra" / "config.yaml").write_text(yaml.safe_dump({"adr": {"update_every": 2, "shrink_at": 0.63}}))
+    # iterations of 100 frames; a shrink decided at iteration 4 (window 70 %), a grow at iteration 8 (window 5 %)
+    tol = [0.5] * 4 + [0.482] * 4 + [0.5] * 2
+    nxt = tol[1:] + [0.5]
+    rate = ["0.7" if t != n and n < t else "0.05" if t != n else "0.5" for t, n in zip(tol, nxt)]
+    (run / "metrics.csv").write_text("iteration,frames,adr/tolerance,adr/next_tolerance,adr/success_rate\n" + "".join(
+        f"{i + 1},{100 * (i + 1)},{t},{n},{r}\n" for i, (t, n, r) in enumerate(zip(tol, nxt, rate))))
+    # the two iterations before the shrink (frames 201-400): 2 of 4 episodes at 0.5 m succeed -> 50 % < 63 %
+    (run / "episodes.csv").write_text("frame,sim,return,length,success,termination,tolerance\n"
+                                      "150,0,1,1,1,success,0.5\n250,0,1,1,1,success,0.5\n300,1,1,1,0,collision,0.5\n"
+                                      "350,2,1,1,1,success,0.5\n400,3,1,1,0,timeout,0.5\n"
+                                      "750,0,1,1,0,collision,0.482\n")
+    md, rows = tables.adr_moves_table([tmp_path / "sweep"])
+    assert [(r["frame"], r["move"], r["from_m"], r["to_m"]) for r in rows] == [(400, "shrink", 0.5, 0.482),
+                                                                              (800, "grow", 0.482, 0.5)]
+    assert rows[0]["episodes"] == 4 and rows[0]["episode_success"] == pytest.approx(0.5)
+    assert rows[1]["episodes"] == 1 and rows[1]["episode_success"] == 0.0 and rows[1]["window_success"] == 0.05
+    assert "| sweep/clamp-s0 | 1 | 1 | 1 of 1 | 70 % | 50 % |" in md
