@@ -1,0 +1,5 @@
+- +experiment=table1_spawn
+- reward=clamp
+- seed=0
+- progress=false
+- budget.learner_threads=1
