@@ -184,9 +184,10 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
               f"resume={run_dir}", file=sys.stderr)
         sys.exit(EXIT_INTERRUPTED)
     evals = sorted(p.name for p in run_dir.glob("eval-*.json"))
+    tols = ",".join(f"{t:g}" for t in plain["evaluation"]["tolerances"])  # the tolerances of the run's own table
     print(f"\nrun written to {run_dir}/: config .hydra/config.yaml, metrics.csv, episodes.csv, train.log, "
           f"checkpoints/latest.pt, plots/{', ' + ', '.join(evals) if evals else ''}\n"
-          f"evaluate it:  python -m wbc.evaluate run={run_dir} tolerances=[0.5,0.2,0.1,0.05] episodes=100\n"
+          f"evaluate it:  python -m wbc.evaluate run={run_dir} tolerances=[{tols}] episodes=100\n"
           f"continue it:  python -m wbc.run resume={run_dir} budget.frames=<more>", file=sys.stderr)
     return result
 

@@ -1,0 +1,4 @@
+- resume=experiments/results/table1_floor/clamp-s0
+- budget.frames=12288000
+- evaluation.workers=1
+- progress=false
