@@ -1,0 +1,1 @@
+- resume=experiments/results/table1_floor/clamp-s1

@@ -1,0 +1,5 @@
+- +experiment=table1_floor
+- reward=clamp
+- seed=2
+- progress=false
+- budget.learner_threads=1
