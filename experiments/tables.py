@@ -94,8 +94,19 @@ def load_runs(sweep: Path) -> tuple[list[dict], list[str]]:
                      "agent": cfg.get("agent", {}).get("name", "ppo"),
                      "seed": cfg["seed"], "wall_h": _wall_hours(d),
                      "budget": cfg["budget"]["name"], "frames": max(e.get("frames", 0) for e in evals.values()),
-                     "target_frames": cfg["budget"]["frames"], "evals": evals})
+                     "target_frames": _target_frames(d, cfg), "evals": evals})
     return runs, missing
+
+
+def _target_frames(run: Path, cfg: dict):
+    """The run's frame budget: its config's, or the last `budget.frames=` a resume was given (`wbc.run` keeps each
+    resuming invocation's overrides in `.hydra/resume-<time>/overrides.yaml`)."""
+    frames = cfg["budget"]["frames"]
+    for f in sorted(run.glob(".hydra/resume-*/overrides.yaml")):
+        for o in yaml.safe_load(f.read_text()) or []:
+            if str(o).startswith("budget.frames="):
+                frames = int(float(str(o).split("=", 1)[1]))
+    return frames
 
 
 def _stretches(its: list[dict], segs: list[dict]) -> list[tuple[dict | None, list[dict]]]:

@@ -66,6 +66,13 @@ def test_table1_pools_sweeps_and_gives_the_floor_its_own_rows(tmp_path):
     assert "| clamp | 40% | 10% | 1 |" in md and "| baseline | 30% | 0% | 1 |" in md
     assert "| table1_floor/clamp-s1 | 1 |" in md and "| table1_learn/baseline-s0 | 0 |" in md  # runs named by sweep
     assert info["seeds"] == 2 and "paper (clamp)" in md
+    assert "2,048 |" in md and "(stopped)" not in md  # every run trained its budget
+    # a run resumed with a larger budget and stopped before it is marked as stopped
+    resume = floor / "clamp-s0" / ".hydra" / "resume-20260101-000000"
+    resume.mkdir()
+    (resume / "overrides.yaml").write_text(yaml.safe_dump(["resume=x", "budget.frames=4096"]))
+    md, _, _ = tables.build("table1", [floor, learn])
+    assert "| table1_floor/clamp-s0 | 0 | 2,048 of 4,096 (stopped) |" in md
     assert {r["method"] for r in rows} >= {"clamp + floor", "clamp + floor (greedy)", "clamp", "baseline"}
 
 
