@@ -540,7 +540,7 @@ def adr_moves_table(dirs: list[Path]) -> tuple[str, list[dict]]:
                 before, after = float(r["adr/tolerance"]), float(r["adr/next_tolerance"])
                 if abs(after - before) < 1e-9:
                     continue
-                lo, hi = int(its[max(0, i - every)]["frames"]) if i >= every else 0, int(r["frames"])
+                lo, hi = int(its[i - every]["frames"]) if i >= every else 0, int(r["frames"])
                 ended = [e for e in eps if lo < float(e["frame"]) <= hi and abs(float(e["tolerance"]) - before) < 1e-6]
                 rate = sum(int(e["success"]) for e in ended) / len(ended) if ended else None
                 mine.append({"run": f"{sweep.name}/{d.name}", "frame": hi, "from_m": before, "to_m": after,
