@@ -1,0 +1,4 @@
+- resume=experiments/results/table1_floor/clamp-s1
+- budget.frames=12288000
+- progress=false
+- budget.learner_threads=1
