@@ -17,8 +17,12 @@ controller. Rows: one per method (learned policies with sampled actions, the pri
 code, and greedy actions), the scripted controller and the paper's published numbers. A cell is the mean success
 rate over seeds with its spread (sample std; min-max in the CSV). Rows with two or more seeds also get the seeds'
 aggregate as rliable defines it: the mean and the interquartile mean, each with a 95 % stratified-bootstrap
-interval over runs (`seed_aggregate`; CSV columns mean_ci95_lo/hi, iqm, iqm_ci95_lo/hi). Runs without an eval
-file are listed as missing.
+interval over runs (`seed_aggregate`; CSV columns mean_ci95_lo/hi, iqm, iqm_ci95_lo/hi). Each reward is set
+against the baseline of the same agent: the difference of the seeds' mean success per cell with a two-level
+bootstrap interval over seeds and evaluation episodes, and whether it excludes 0 (`reward_difference`; CSV rows
+`<method> - <baseline>`), the paper's clamp-versus-baseline claim as a test. Table I also says how the
+unsuccessful episodes ended at its tightest tolerance and how far from the goal (the paper's analysis at 0.07 m).
+Runs without an eval file are listed as missing.
 
 `segments`: for every run of the directory (finished or not) the stretches of training in its segments.csv, each
 with its frames, iterations, summed iteration time, median frames/s and the machine and learner precision it ran
@@ -209,6 +213,97 @@ def seed_aggregate(vals: list[float], reps: int = BOOTSTRAP_REPS, seed: int = 0)
             "iqm_ci95": [float(lo[1]), float(hi[1])]}
 
 
+def reward_difference(ours: list[tuple[int, int]], ref: list[tuple[int, int]], reps: int = BOOTSTRAP_REPS,
+                      seed: int = 0) -> dict:
+    """The seeds' mean success of `ours` minus that of `ref`, each a list of per-seed (successes, episodes), with a
+    95 % two-level bootstrap percentile interval: in every resample the seeds are drawn with replacement within each
+    method, then each drawn seed's episodes (a binomial draw at its own rate), so the interval holds both which seeds
+    were trained and which layouts were evaluated. With one seed a side only the layouts vary. `verdict`: "higher"
+    or "lower" when the interval excludes 0, else "not distinguishable"; `share_higher`: the resamples in which
+    `ours` came out higher. Deterministic (its own generator)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+
+    def resampled_means(group: list[tuple[int, int]]) -> np.ndarray:
+        k, n = (np.array(v, dtype=np.int64) for v in zip(*group))
+        idx = rng.integers(0, len(group), (reps, len(group)))
+        return (rng.binomial(n[idx], k[idx] / n[idx]) / n[idx]).mean(axis=1)
+
+    point = statistics.mean(k / n for k, n in ours) - statistics.mean(k / n for k, n in ref)
+    diffs = resampled_means(ours) - resampled_means(ref)
+    lo, hi = (float(v) for v in np.percentile(diffs, [2.5, 97.5]))
+    verdict = "higher" if lo > 0 else "lower" if hi < 0 else "not distinguishable"
+    return {"diff": point, "ci95": [lo, hi], "share_higher": float((diffs > 0).mean()), "verdict": verdict,
+            "seeds": [len(ours), len(ref)]}
+
+
+def _counts_by_seed(evals_by_seed: list[dict], env: str, tol: str) -> list[tuple[int, int]]:
+    cells = [e.get(env, {}).get("results", {}).get("sampled", {}).get(tol) for e in evals_by_seed]
+    return [(c["successes"], c["episodes"]) for c in cells if c is not None and c.get("episodes")]
+
+
+def _comparison(groups: dict[tuple[str, str], list[dict]], labels: dict[tuple[str, str], str],
+                columns: list[tuple[str, str]], headers: list[str]) -> tuple[list[str], list[dict]]:
+    """Each learned method against the baseline of the same agent: per column the difference of the seeds' mean
+    success (sampled), its interval and what it says (`reward_difference`)."""
+    md, rows = [], []
+    for (reward, agent), mine in groups.items():
+        ref = groups.get(("baseline", agent))
+        if reward == "baseline" or not ref:
+            continue
+        name = f"{labels[(reward, agent)]} - {labels[('baseline', agent)]}"
+        cells = []
+        for env, tol in columns:
+            a, b = _counts_by_seed([r["evals"] for r in mine], env, tol), \
+                _counts_by_seed([r["evals"] for r in ref], env, tol)
+            if not a or not b:
+                cells.append("–")
+                continue
+            d = reward_difference(a, b)
+            cells.append(f"{100 * d['diff']:+.0f} [{100 * d['ci95'][0]:+.0f}, {100 * d['ci95'][1]:+.0f}] "
+                         f"{d['verdict']}")
+            rows.append({"method": name, "env": env, "tolerance_m": tol,
+                         "n_seeds": f"{d['seeds'][0]}/{d['seeds'][1]}", "mean": d["diff"], "std": "", "min": "",
+                         "max": "", **dict.fromkeys(("iqm", "iqm_ci95_lo", "iqm_ci95_hi"), ""),
+                         "mean_ci95_lo": d["ci95"][0], "mean_ci95_hi": d["ci95"][1], "seeds": ""})
+        md.append(f"| {name} | " + " | ".join(cells) + f" | {len(mine)} / {len(ref)} |")
+    if not md:
+        return [], []
+    head = ["", "Each reward against the baseline of the same agent (sampled actions): the difference of the seeds' "
+                "mean success in points, with its 95 % two-level bootstrap interval (seeds resampled within each "
+                f"reward, then each seed's evaluation episodes; {BOOTSTRAP_REPS:,} resamples), and whether the "
+                "interval excludes 0:", "", "| comparison | " + " | ".join(headers) + " | seeds |",
+            "|---|" + "---|" * (len(headers) + 1)]
+    return head + md, rows
+
+
+def _endings(groups: dict[tuple[str, str], list[dict]], labels: dict[tuple[str, str], str], env: str, tol: str
+             ) -> list[str]:
+    """How the unsuccessful evaluation episodes of each method ended at one tolerance, summed over seeds, and their
+    final end-effector-to-goal distance (the paper's failure analysis at 0.07 m: SPEC §8.1)."""
+    md = []
+    for (reward, agent), mine in groups.items():
+        cells = [c for r in mine if (c := r["evals"].get(env, {}).get("results", {}).get("sampled", {}).get(tol))]
+        ends = Counter()
+        for c in cells:
+            ends.update({k: v for k, v in c.get("terminations", {}).items() if k != "success"})
+        failed = sum(ends.values())
+        dists = [(c["mean_final_goal_dist_unsuccessful_m"], c["episodes"] - c["successes"]) for c in cells
+                 if c.get("mean_final_goal_dist_unsuccessful_m") is not None]
+        dist = sum(d * n for d, n in dists) / sum(n for _, n in dists) if sum(n for _, n in dists) else None
+        share = ", ".join(f"{k.replace('_', ' ')} {100 * v / failed:.0f} %" for k, v in sorted(ends.items()) if v) \
+            if failed else "–"
+        md.append(f"| {labels[(reward, agent)]} | {len(cells)} | {failed} of {sum(c['episodes'] for c in cells)} | "
+                  f"{share} | {'–' if dist is None else f'{dist:.2f} m'} |")
+    if not md:
+        return []
+    return ["", f"How the unsuccessful episodes ended at {tol} m (sampled actions, summed over seeds; the final "
+                "distance is the end effector's to the goal, averaged over those episodes). The paper's clamp at "
+                "0.07 m: collision 52 %, timeout 48 %, 0.11 m.", "",
+            "| method | seeds | unsuccessful | endings | final distance |", "|---|---|---|---|---|", *md]
+
+
 def _fmt_aggregate(a: dict[str, float]) -> str:
     return (f"{100 * a['mean']:.0f}% [{100 * a['mean_ci95'][0]:.0f}, {100 * a['mean_ci95'][1]:.0f}] · "
             f"IQM {100 * a['iqm']:.0f}% [{100 * a['iqm_ci95'][0]:.0f}, {100 * a['iqm_ci95'][1]:.0f}]")
@@ -237,6 +332,7 @@ def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None)
         columns = [("gap", f"{tol:g}"), ("gap_test", f"{tol:g}")]
         headers = [f"Gap-env-train ({tol:g} m)", f"Gap-env-test ({tol:g} m)"]
     rows_md, rows_csv, rows_agg = [], [], []
+    labels: dict[tuple[str, str], str] = {}  # (reward, agent) -> the method column's name
     # one row pair per (reward, agent): the paper's agent is plain `clamp`, others `clamp (<agent>)`
     groups = sorted({(r["reward"], r["agent"]) for r in runs}, key=lambda g: (g[0], g[1] != "ppo", g[1])) \
         or [("baseline", "ppo"), ("clamp", "ppo")]
@@ -248,6 +344,7 @@ def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None)
                                 frames_m=frames_m)
         else:
             name = reward if agent == "ppo" else f"{reward} ({agent})"
+        labels[(reward, agent)] = name
         for mode, label in (("sampled", name), ("greedy", f"{name} (greedy)")):
             cells = _cells(kind, [r["evals"] for r in mine], mode, columns)
             seeds = sorted(r["seed"] for r in mine)
@@ -301,6 +398,12 @@ def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None)
                    f"({BOOTSTRAP_REPS:,} resamples):", "",
                "| method | " + " | ".join(headers) + " | seeds |", "|---|" + "---|" * (len(headers) + 1)]
         md += ["| " + " | ".join(r) + " |" for r in rows_agg]
+    by_group = {g: mine for g in groups if (mine := [r for r in runs if (r["reward"], r["agent"]) == g])}
+    cmp_md, cmp_rows = _comparison(by_group, labels, columns, headers)
+    md += cmp_md
+    rows_csv += cmp_rows
+    if kind == "table1" and runs:
+        md += _endings(by_group, labels, *columns[-1])
     if runs:
         md += _per_run(runs, columns, headers)
     if missing:

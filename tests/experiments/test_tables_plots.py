@@ -87,6 +87,47 @@ def test_seed_aggregate_iqm_trims_the_outer_quarters():
     assert np.random.random() == before  # numpy's global generator is left as it was
 
 
+def test_reward_difference_holds_seeds_and_layouts_in_its_interval():
+    same = tables.reward_difference([(50, 100)] * 3, [(50, 100)] * 3, reps=4000)
+    assert same["diff"] == 0 and same["ci95"][0] < 0 < same["ci95"][1] and same["verdict"] == "not distinguishable"
+    apart = tables.reward_difference([(90, 100)] * 3, [(10, 100)] * 3, reps=4000)
+    assert apart["verdict"] == "higher" and 0.7 < apart["ci95"][0] < 0.8 < apart["ci95"][1] < 0.9
+    assert apart["share_higher"] == 1.0 and apart["seeds"] == [3, 3]
+    # the same mean from seeds that disagree: the interval widens by the seeds' spread
+    spread = tables.reward_difference([(90, 100), (10, 100), (50, 100)], [(50, 100)] * 3, reps=4000)
+    assert spread["diff"] == pytest.approx(0.0)
+    assert spread["ci95"][1] - spread["ci95"][0] > 2 * (same["ci95"][1] - same["ci95"][0])
+    # rates of 0 and 1 have no episode noise: the difference is exact
+    assert tables.reward_difference([(100, 100)], [(0, 100)], reps=500)["ci95"] == [1.0, 1.0]
+    lower = tables.reward_difference([(20, 100)], [(60, 100)], reps=4000)
+    assert lower["verdict"] == "lower" and lower["ci95"][1] < 0
+    assert tables.reward_difference([(20, 100)], [(60, 100)], reps=4000) == lower  # its own generator
+
+
+def test_table1_compares_each_reward_with_the_baseline_and_says_how_failures_ended(tmp_path):
+    sweep = tmp_path / "sweep"
+    for seed in (0, 1):
+        make_run(sweep, "clamp", seed, {"corridor": {"0.5": 0.8, "0.07": 0.3}})
+    make_run(sweep, "baseline", 0, {"corridor": {"0.5": 0.8, "0.07": 0.0}})
+    for run, ends, dist in (("clamp-s0", {"success": 3, "collision": 5, "timeout": 2}, 0.2),
+                            ("clamp-s1", {"success": 3, "collision": 1, "timeout": 6}, 0.4),
+                            ("baseline-s0", {"success": 0, "collision": 2, "joint_limit": 8}, 1.0)):
+        f = sweep / run / "eval-corridor.json"
+        e = json.loads(f.read_text())
+        e["results"]["sampled"]["0.07"].update(terminations=ends, mean_final_goal_dist_unsuccessful_m=dist)
+        f.write_text(json.dumps(e))
+    md, rows, _ = tables.build("table1", sweep)
+    line = next(ln for ln in md.splitlines() if ln.startswith("| clamp - baseline |"))
+    cells = [c.strip() for c in line.split("|")[2:-1]]
+    assert cells[0].startswith("+0 [") and cells[0].endswith("not distinguishable")  # 80 % against 80 %
+    assert cells[1].startswith("+30 [") and cells[1].endswith("higher") and cells[2] == "2 / 1"
+    diff = next(r for r in rows if r["method"] == "clamp - baseline" and r["tolerance_m"] == "0.07")
+    assert diff["mean"] == pytest.approx(0.3) and 0 < diff["mean_ci95_lo"] < 0.3 < diff["mean_ci95_hi"]
+    # the paper's failure analysis at the tightest tolerance: endings summed over seeds, distance weighted by them
+    assert "| clamp | 2 | 14 of 20 | collision 43 %, timeout 57 % | 0.30 m |" in md
+    assert "| baseline | 1 | 10 of 10 | collision 20 %, joint limit 80 % | 1.00 m |" in md
+
+
 def test_table1_columns_follow_the_tolerances(tmp_path):
     sweep = tmp_path / "sweep"
     rates = {"corridor": {"0.5": 0.9, "0.2": 0.5, "0.1": 0.2, "0.07": 0.0}}
