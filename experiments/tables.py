@@ -871,41 +871,27 @@ def main() -> None:
         args.step = 3e5 if args.kind == "resumes" else 3e6
     if args.step <= 0:
         ap.error(f"--step {args.step:g}: must be a positive number of frames")
-    if args.kind == "frames_to":
-        md, rows = frames_to_table(args.sweep, tuple(args.levels), args.tolerance, args.window, tuple(args.reach))
+    sweeps = args.sweep if isinstance(args.sweep, list) else [args.sweep]
+    where = ", ".join(map(str, sweeps))
+    stem = "-".join(d.name for d in sweeps)
+    # kind -> (the table, what a directory lacks when it gives no row)
+    kinds = {
+        "frames_to": (lambda: frames_to_table(args.sweep, tuple(args.levels), args.tolerance, args.window,
+                                              tuple(args.reach)), "episodes.csv and iterations in metrics.csv"),
+        "adr": (lambda: adr_moves_table(args.sweep), "a move of its tolerance ADR in metrics.csv"),
+        "ablation": (lambda: ablation_table(args.sweep), "a .hydra/config.yaml and iterations in its metrics.csv"),
+        "evals": (lambda: evals_table(args.sweep), "an eval-*.json"),
+        "resumes": (lambda: resumes_table(args.sweep, args.step),
+                    f"a resume with --step {args.step:g} frames of episodes each side"),
+        "windows": (lambda: windows_table(args.sweep, args.step), "both episodes.csv and metrics.csv with iterations"),
+        "segments": (lambda: segments_table(args.sweep), "a segments.csv with iterations in its metrics.csv"),
+    }
+    if args.kind in kinds:
+        table, lacking = kinds[args.kind]
+        md, rows = table()
         if not rows:
-            ap.error(f"no run under {', '.join(map(str, args.sweep))} has episodes.csv and iterations in metrics.csv")
-        name = "frames_to_" + "-".join(d.name for d in args.sweep)
-    elif args.kind == "adr":
-        md, rows = adr_moves_table(args.sweep)
-        if not rows:
-            ap.error(f"no run under {', '.join(map(str, args.sweep))} has a move of its tolerance ADR in metrics.csv")
-        name = "adr_" + "-".join(d.name for d in args.sweep)
-    elif args.kind == "ablation":
-        md, rows = ablation_table(args.sweep)
-        if not rows:
-            ap.error(f"no run under {args.sweep} has a .hydra/config.yaml and iterations in its metrics.csv")
-        name = f"ablation_{args.sweep.name}"
-    elif args.kind == "evals":
-        md, rows = evals_table(args.sweep)
-        if not rows:
-            ap.error(f"no run under {args.sweep} has an eval-*.json")
-        name = f"evals_{args.sweep.name}"
-    elif args.kind == "resumes":
-        md, rows = resumes_table(args.sweep, args.step)
-        if not rows:
-            ap.error(f"no run under {args.sweep} has a resume with --step {args.step:g} frames of episodes each side")
-        name = f"resumes_{args.sweep.name}"
-    elif args.kind == "windows":
-        md, rows = windows_table(args.sweep, args.step)
-        if not rows:
-            ap.error(f"no run under {args.sweep} has both episodes.csv and metrics.csv with iterations")
-        name = f"windows_{args.sweep.name}"
-    elif args.kind == "segments":
-        md, rows = segments_table(args.sweep)
-        if not rows:
-            ap.error(f"no run under {args.sweep} has a segments.csv with iterations in its metrics.csv")
-        name = f"segments_{args.sweep.name}"
+            ap.error(f"no run under {where} has {lacking}")
+        name = f"{args.kind}_{stem}"
     else:
         md, rows, info = build(args.kind, args.sweep, args.label)
         name = f"{args.kind}_{'-'.join(info['budgets'])}"
