@@ -57,6 +57,19 @@ def test_episodes_binned_by_the_layouts_features():
         assert abs(f["goal_lateral_m"]) <= f["tunnel_width_m"] / 2
 
 
+def test_episode_time_counts_simulator_steps_under_action_repeat():
+    """With each action held for 4 simulator steps, an episode's time is its simulator steps x 0.04 s, not its
+    decisions x 0.04 s: a 0.4 s timeout (10 steps) ends inside the third held action, after 0.4 s."""
+    from wbc.evaluation import rollouts, summarise
+
+    still = eval_env_cfg({**load_option("env", "gap"), "action_repeat": 4}, load_option("reward", "clamp"))
+    kw = still.replace(timeout_s=0.4)
+    eps = rollouts("wbc/Gap-v0", kw, 0.05, [0, 1], "random", None, workers=1)
+    assert [e.termination for e in eps] == ["timeout", "timeout"]
+    assert [e.steps for e in eps] == [3, 3] and [e.time_s for e in eps] == pytest.approx([0.4, 0.4])
+    assert summarise(eps)["mean_episode_time_s"] == pytest.approx(0.4)
+
+
 def test_collisions_say_which_robot_part_touched_what():
     """A collision episode records its contacts as `<robot part> -> <what>` (the base or a Panda link, against a
     scene box's kind or the robot itself); other endings record none; the summary counts episodes per part and per
@@ -73,7 +86,7 @@ def test_collisions_say_which_robot_part_touched_what():
         for c in e.collided:
             part, what = c.split(" -> ")
             assert (part == "base" or part.startswith("panda_")) and what in kinds
-    s = summarise(eps, 0.04)
+    s = summarise(eps)
     assert sum(s["collisions_by_part"].values()) >= len(hits) and max(s["collisions_by_part"].values()) <= len(hits)
     assert set(s["collisions_by_obstacle"]) <= kinds
 

@@ -45,6 +45,9 @@ class EpisodeResult:
     transitions: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     features: tuple[tuple[str, float], ...] = ()  # the layout's drawn values (wbc.sim.scenes.Scene.features)
     collided: tuple[str, ...] = ()  # a collision's `<robot part> -> <what>` contacts (WBCEnv.collision_report)
+    # the episode's simulated time: its simulator steps x the step's 0.04 s (`steps` counts decisions, each held for
+    # `action_repeat` simulator steps; an episode can end inside a held action)
+    time_s: float = 0.0
 
 
 @dataclass
@@ -208,25 +211,26 @@ def _result(a: dict, infos: dict, i: int, env, with_scene: bool = False) -> Epis
                          env.scene if with_scene else None,
                          np.array(a["states"]) if a["states"] is not None else None,
                          tuple(np.array(v) for v in a["steps_seen"]) if a["steps_seen"] is not None else None,
-                         env.scene.features, env.collision_report() if code == COLLISION else ())
+                         env.scene.features, env.collision_report() if code == COLLISION else (),
+                         float(env.steps * env.cfg.robot.dt_s))
 
 
 def _robot_state(env) -> np.ndarray:
     return np.concatenate([env.robot.pose, env.robot.q])
 
 
-def summarise(results: list[EpisodeResult], dt_s: float, bins: dict[str, int] | None = None) -> dict[str, Any]:
+def summarise(results: list[EpisodeResult], bins: dict[str, int] | None = None) -> dict[str, Any]:
     """Success rate (Wilson 95 %), endings, the collision episodes per robot part and per obstacle kind they touched
     (`collisions_by_part`, `collisions_by_obstacle`: an episode counts once under each part / kind its contacts
     name), the mean final EE-goal distance of unsuccessful episodes, mean time and return; with `bins`
     ({feature: count}) also `by_feature`: the same per equal-width bin of each layout feature."""
-    out = _rates(results, dt_s)
+    out = _rates(results)
     if bins:
-        out["by_feature"] = {name: feature_bins(results, name, count, dt_s) for name, count in bins.items()}
+        out["by_feature"] = {name: feature_bins(results, name, count) for name, count in bins.items()}
     return out
 
 
-def feature_bins(results: list[EpisodeResult], name: str, count: int, dt_s: float) -> list[dict[str, Any]]:
+def feature_bins(results: list[EpisodeResult], name: str, count: int) -> list[dict[str, Any]]:
     """`count` equal-width bins over the observed range of layout feature `name` (the last bin closed; one bin if
     every episode has the same value), each with its range and `summarise`'s rates."""
     values = np.array([dict(r.features)[name] for r in results])
@@ -235,10 +239,10 @@ def feature_bins(results: list[EpisodeResult], name: str, count: int, dt_s: floa
     edges = np.linspace(lo, hi, count + 1)
     which = np.minimum(np.searchsorted(edges, values, side="right") - 1, count - 1)
     return [{"range": [float(edges[b]), float(edges[b + 1])],
-             **_rates([r for r, w in zip(results, which) if w == b], dt_s)} for b in range(count)]
+             **_rates([r for r, w in zip(results, which) if w == b])} for b in range(count)]
 
 
-def _rates(results: list[EpisodeResult], dt_s: float) -> dict[str, Any]:
+def _rates(results: list[EpisodeResult]) -> dict[str, Any]:
     n = len(results)
     k = sum(r.success for r in results)
     failed = [r.final_goal_dist_m for r in results if not r.success]
@@ -251,7 +255,7 @@ def _rates(results: list[EpisodeResult], dt_s: float) -> dict[str, Any]:
             "terminations": {t: sum(r.termination == t for r in results) for t in TERMINATIONS},
             "collisions_by_part": dict(parts.most_common()), "collisions_by_obstacle": dict(touched.most_common()),
             "mean_final_goal_dist_unsuccessful_m": float(np.mean(failed)) if failed else None,
-            "mean_episode_time_s": float(np.mean([r.steps for r in results]) * dt_s) if n else None,
+            "mean_episode_time_s": float(np.mean([r.time_s for r in results])) if n else None,
             "mean_return": float(np.mean([r.ret for r in results])) if n else None}
 
 
@@ -286,7 +290,7 @@ def rollouts(env_id: str, env_cfg: WBCEnvCfg | dict, tolerance_m: float, seeds: 
 
 def evaluate(env_id: str, env_cfg: WBCEnvCfg | dict, tolerances: list[float], episodes: int, seed: int,
              policies: list[str],
-             checkpoint: str | None, workers: int, dt_s: float = 0.04, video_dir: str | None = None,
+             checkpoint: str | None, workers: int, video_dir: str | None = None,
              video_episodes: int = 0, bins: dict[str, int] | None = None) -> dict:
     """{policy: {tolerance: summary}} over `episodes` fresh episodes per tolerance (seeds seed .. seed+episodes-1);
     every (policy, tolerance) share goes to one pool of `workers` processes. `bins`: see `summarise`."""
@@ -303,7 +307,7 @@ def evaluate(env_id: str, env_cfg: WBCEnvCfg | dict, tolerances: list[float], ep
     grouped: dict[tuple[str, float], list[EpisodeResult]] = {}
     for key, out in zip(keys, _run(jobs, workers)):
         grouped.setdefault(key, []).extend(out)
-    return {policy: {f"{tol:g}": summarise(sorted(grouped[(policy, tol)], key=lambda r: r.seed), dt_s, bins)
+    return {policy: {f"{tol:g}": summarise(sorted(grouped[(policy, tol)], key=lambda r: r.seed), bins)
                      for tol in map(float, tolerances)} for policy in policies}
 
 

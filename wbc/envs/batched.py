@@ -7,7 +7,7 @@ reset through TorchRL's partial-reset mask, so the collector keeps the true last
 `("next", "observation")` for GAE bootstrapping.
 
 Besides the observation, every step outputs the statistics of the episode a sim just finished (zeros otherwise):
-`episode/return`, `episode/length`, `episode/success`, `episode/termination` (index into TERMINATIONS) and
+`episode/return`, `episode/length` (decisions: frames, each `action_repeat` simulator steps), `episode/success`, `episode/termination` (index into TERMINATIONS) and
 `episode/terms` (per-episode sum of each reward term, in `term_names` order) and `episode/tolerance` (the
 goal tolerance the episode ended under). The trainer reads them where `done`.
 """

@@ -15,7 +15,7 @@ assert cfg.robot.self_collision_floor
 out = {}
 for mode in ("sampled", "greedy"):
     eps = rollouts(state["config"]["env"]["id"], cfg, 0.5, list(range(100000, 100060)), mode, ck, workers=1)
-    s = summarise(eps, 0.04)
+    s = summarise(eps)
     out[mode] = s
     print(mode, s["success_rate"], s["terminations"], s["collisions_by_part"], s["collisions_by_obstacle"], flush=True)
 json.dump({"checkpoint": ck, "frames": int(state["frames"]), "tolerance_m": 0.5, "episodes": 60, "seed": 100000,
