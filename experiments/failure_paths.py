@@ -29,6 +29,7 @@ from omegaconf import OmegaConf
 
 import wbc  # noqa: F401  (registers the ids)
 from wbc.evaluation import eval_env_cfg, rollouts
+from wbc.runlog import checkpoint_file
 
 
 def episode_record(e, kin, tol: float, decision_s: float, tail_s: float, stall_m: float, near_m: float) -> dict:
@@ -123,9 +124,7 @@ def main() -> None:
         ap.error(f"--run {args.run}: no .hydra/config.yaml (not a training run directory)")
     if args.tolerance <= 0 or args.episodes < 1 or args.tail_s <= 0 or args.stall_m <= 0 or args.near_m <= 0:
         ap.error("--tolerance, --tail-s, --stall-m and --near-m must be positive and --episodes at least 1")
-    ck = Path(args.checkpoint)
-    checkpoint = ck if ck.suffix == ".pt" and ck.is_file() else \
-        args.run / "checkpoints" / f"{args.checkpoint.removesuffix('.pt')}.pt"
+    checkpoint = checkpoint_file(args.run, args.checkpoint)
     if not checkpoint.is_file():
         ap.error(f"--checkpoint {args.checkpoint}: {checkpoint} does not exist")
     cfg = OmegaConf.to_container(OmegaConf.load(args.run / ".hydra" / "config.yaml"), resolve=True)

@@ -19,6 +19,7 @@ from omegaconf import OmegaConf
 
 from wbc.confio import load_option
 from wbc.evaluation import eval_env_cfg, rollouts
+from wbc.runlog import checkpoint_file
 
 
 def main() -> None:
@@ -40,9 +41,7 @@ def main() -> None:
             ap.error(f"--run is required for --policy {args.policy}")
         cfg = OmegaConf.to_container(OmegaConf.load(args.run / ".hydra" / "config.yaml"), resolve=True)
         env, reward = cfg["env"], cfg["reward"]
-        ck = Path(args.checkpoint)
-        checkpoint = str(ck if ck.suffix == ".pt" and ck.is_file() else
-                         args.run / "checkpoints" / f"{args.checkpoint.removesuffix('.pt')}.pt")
+        checkpoint = str(checkpoint_file(args.run, args.checkpoint))
     else:
         env, reward = load_option("env", "corridor"), load_option("reward", args.reward)
     base = eval_env_cfg(env, reward)

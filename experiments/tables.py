@@ -336,8 +336,11 @@ def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None)
     # one row pair per (reward, agent): the paper's agent is plain `clamp`, others `clamp (<agent>)`
     groups = sorted({(r["reward"], r["agent"]) for r in runs}, key=lambda g: (g[0], g[1] != "ppo", g[1])) \
         or [("baseline", "ppo"), ("clamp", "ppo")]
+    by_group: dict[tuple[str, str], list[dict]] = {}  # (reward, agent) -> its runs, for the comparisons below
     for reward, agent in groups:
         mine = [r for r in runs if (r["reward"], r["agent"]) == (reward, agent)]
+        if mine:
+            by_group[(reward, agent)] = mine
         if method_label is not None:
             frames_m = "/".join(sorted({f"{r['frames'] / 1e6:.1f}M" for r in mine}))
             name = method_label.format(reward=reward, agent=agent, budget="/".join(sorted({r["budget"] for r in mine})),
@@ -398,7 +401,6 @@ def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None)
                    f"({BOOTSTRAP_REPS:,} resamples):", "",
                "| method | " + " | ".join(headers) + " | seeds |", "|---|" + "---|" * (len(headers) + 1)]
         md += ["| " + " | ".join(r) + " |" for r in rows_agg]
-    by_group = {g: mine for g in groups if (mine := [r for r in runs if (r["reward"], r["agent"]) == g])}
     cmp_md, cmp_rows = _comparison(by_group, labels, columns, headers)
     md += cmp_md
     rows_csv += cmp_rows

@@ -77,3 +77,18 @@ def test_metrics_csv_writes_floats_that_give_back_every_float32(tmp_path):
     assert np.float32(float(rows[0]["loss"])) == np.float32(loss)  # the float32 it was, bit for bit
     MetricsCSV(tmp_path / "metrics.csv", resume_iteration=1)
     assert (tmp_path / "metrics.csv").read_text().splitlines() == text[:2]
+
+
+def test_checkpoint_file_takes_a_path_or_a_name_in_the_run(tmp_path):
+    from wbc.runlog import checkpoint_file
+
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    outside = tmp_path / "elsewhere.pt"
+    outside.write_bytes(b"")
+    assert checkpoint_file(run, str(outside)) == outside  # an existing .pt file, as given
+    assert checkpoint_file(run, "latest") == run / "checkpoints" / "latest.pt"
+    assert checkpoint_file(run, "iter_000400.pt") == run / "checkpoints" / "iter_000400.pt"
+    # a missing absolute path stays itself, so the caller's "does not exist" names what was asked for
+    assert checkpoint_file(run, str(tmp_path / "missing.pt")) == tmp_path / "missing.pt"
+    assert not checkpoint_file(run, "missing").is_file()

@@ -47,13 +47,12 @@ def main(cfg: DictConfig) -> dict:
         if cfg.run is None:
             _fail("run=<run_dir> is required for policy=learned")
         run = Path(cfg.run)
-        name = str(cfg.checkpoint)
-        ck = Path(name) if name.endswith(".pt") and Path(name).is_file() else \
-            run / "checkpoints" / (name if name.endswith(".pt") else f"{name}.pt")
+        from wbc.evaluation import checkpoint_meta
+        from wbc.runlog import CheckpointError, checkpoint_file, load_checkpoint
+
+        ck = checkpoint_file(run, str(cfg.checkpoint))
         if not ck.is_file():
             _fail(f"checkpoint={cfg.checkpoint}: {ck} does not exist")
-        from wbc.evaluation import checkpoint_meta
-        from wbc.runlog import CheckpointError, load_checkpoint
 
         stored = run / ".hydra" / "config.yaml"
         expect = OmegaConf.to_container(OmegaConf.load(stored), resolve=False) if stored.is_file() else None

@@ -58,6 +58,15 @@ def prune_checkpoints(folder: Path, keep: int) -> list[Path]:
     return doomed
 
 
+def checkpoint_file(run_dir: Path, name: str) -> Path:
+    """A checkpoint named on a command line: an existing `.pt` path as given, else `<run_dir>/checkpoints/<name>`
+    (`.pt` added if missing: `latest`, `iter_000400`). The file may not exist; the caller says so."""
+    given = Path(name)
+    if given.suffix == ".pt" and given.is_file():
+        return given
+    return Path(run_dir) / "checkpoints" / f"{name.removesuffix('.pt')}.pt"
+
+
 def load_checkpoint(path: Path, expect: Mapping[str, Any] | None = None) -> dict:
     """The one loader for resume, evaluation and the after-training evaluation. Any unreadable, empty, truncated,
     unsafe (refused by `weights_only`), wrong-version or foreign checkpoint raises a one-line CheckpointError.
