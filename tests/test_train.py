@@ -276,3 +276,17 @@ def test_the_take_off_trigger_switches_lr_and_entropy_once_and_resumes_switched(
     resumed = rows(d)[len(r):]
     assert resumed and all(float(x["lr"]) == pytest.approx(5e-5) for x in resumed)
     assert all(float(x["entropy_coef"]) == pytest.approx(5e-4) for x in resumed)
+
+
+def test_the_kl_adaptive_lr_follows_each_updates_kl_and_is_switched_on_at_a_resume(tmp_path):
+    """`agent.desired_kl` off: the schedule's lr. Switched on at a resume with a target no update can stay under:
+    every update divides the next lr by 1.5, from the schedule's; the scale is checkpointed and carries on."""
+    d = tmp_path / "run"
+    run(d, "agent=ppo_fast", "logger=csv", "budget.frames=1024")
+    assert [float(x["lr"]) for x in rows(d)] == [2.5e-4, 2.5e-4]
+    for frames in (2560, 3584):
+        subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", f"budget.frames={frames}",
+                        "agent.desired_kl=1e-12"], capture_output=True, text=True, timeout=300, check=True)
+    lrs = [float(x["lr"]) for x in rows(d)][2:]
+    assert lrs == pytest.approx([2.5e-4 / 1.5 ** k for k in range(5)])
+    assert torch.load(d / "checkpoints" / "latest.pt", weights_only=True)["lr_scale"] == pytest.approx(1.5 ** -5)

@@ -95,7 +95,8 @@ class CurriculumTermCfg:
     after: Optional[str] = None  # levels / trigger: act only once this curriculum ("start", "tolerance", a term) is done
     begin_frames: int = 0  # linear: the value leaves `start` here...
     span_frames: int = 1  # ...and reaches `end` this many frames later
-    set: Dict[str, float] = field(default_factory=dict)  # trigger: {agent.lr | agent.entropy_coef | env param: value}
+    # trigger: {agent.lr | agent.entropy_coef | agent.desired_kl | env param: value}
+    set: Dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -163,6 +164,10 @@ class AgentCfg:
     lr_schedule: str = "piecewise"
     lr_hold_fraction: float = 0.005
     lr_decay_end_fraction: float = 0.8
+    # the KL-adaptive learning rate (beyond the paper; null: off): after an update whose mean approximate KL is
+    # above 2 x desired_kl the lr is divided by 1.5, below desired_kl / 2 multiplied by 1.5, within 1 % and 100 % of
+    # the schedule's lr (wbc.agent.learner.PPOLearner.adapt_lr)
+    desired_kl: Optional[float] = None
     clip_epsilon: float = 0.2
     clip_value: bool = False
     gamma: float = 0.999
@@ -319,6 +324,8 @@ def check(cfg) -> str | None:
         return f"adr.retreat={cfg.adr.retreat!r} not in {RETREAT_RULES}"
     if cfg.agent.lr_schedule not in ("piecewise", "constant"):
         return f"agent.lr_schedule={cfg.agent.lr_schedule!r} not in (piecewise, constant)"
+    if cfg.agent.desired_kl is not None and not cfg.agent.desired_kl > 0:
+        return f"agent.desired_kl={cfg.agent.desired_kl}: the KL-adaptive lr needs a target > 0 (or null: off)"
     from wbc.agent.models import INITS, NETS, OBS_NORMS
 
     for key, choices in (("agent.net", NETS), ("agent.obs_norm", OBS_NORMS), ("agent.init", INITS),
@@ -385,8 +392,8 @@ def _check_curricula(cfg) -> str | None:
             if not 0.0 < t.advance_at <= 1.0:
                 return f"{key}.advance_at={t.advance_at}: need 0 < advance_at <= 1"
             for k, v in t.set.items():
-                if (k == "agent.lr" and not v > 0) or (k == "agent.entropy_coef" and not v >= 0):
-                    return f"{key}.set.{k}={v}: must be {'> 0' if k == 'agent.lr' else '>= 0'}"
+                if (k in ("agent.lr", "agent.desired_kl") and not v > 0) or (k == "agent.entropy_coef" and not v >= 0):
+                    return f"{key}.set.{k}={v}: must be {'>= 0' if k == 'agent.entropy_coef' else '> 0'}"
             params = list(t.set)
         else:
             params = [t.param]

@@ -36,7 +36,8 @@ RESUME_OVERRIDABLE = ("budget.frames", "progress", "checkpoint_every", "checkpoi
                       "budget.learner_threads", "budget.prefetch", "evaluation.envs", "evaluation.tolerances",
                       "evaluation.workers", "budget.eval_episodes",
                       "adr.retreat",  # a stuck run can be given the rule that walks the tolerance back
-                      "reward.self_collision_floor")  # ... or the clamp that keeps the arm off its rack
+                      "reward.self_collision_floor",  # ... or the clamp that keeps the arm off its rack
+                      "agent.desired_kl")  # ... or the KL-adaptive lr, where its updates have grown too large
 
 
 def _overridden(key: str) -> bool:

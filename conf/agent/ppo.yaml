@@ -5,6 +5,7 @@ lr_end: 2.0e-4            # reached at lr_decay_end_fraction of training, consta
 lr_schedule: piecewise    # piecewise (reference) | constant
 lr_hold_fraction: 0.005   # lr stays at `lr` for the first 0.5 % of training
 lr_decay_end_fraction: 0.8
+desired_kl: null          # KL-adaptive lr (beyond the paper): a target approximate KL per update; null: off
 clip_epsilon: 0.2
 clip_value: false         # the reference's cliprange_vf = -1
 gamma: 0.999

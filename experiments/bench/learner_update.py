@@ -72,7 +72,10 @@ def main() -> None:
     for name, learner in learners.items():  # the same update from the same weights and minibatch draws
         torch.manual_seed(2)
         first[name] = learner.update(batch.clone(), cfg["agent"]["lr"])
-    if first["wbc"] != first["tensordict_actor"]:
+    def measured(stats: dict) -> dict:  # NaN: a statistic that is off (train/kl_update without agent.desired_kl)
+        return {k: v for k, v in stats.items() if v == v}
+
+    if measured(first["wbc"]) != measured(first["tensordict_actor"]):
         raise SystemExit(f"error: the two losses differ on the first update: {first}")
     times: dict[str, list[float]] = {name: [] for name in learners}
     for _ in range(args.rounds):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import math
 from dataclasses import dataclass
 from functools import partial
 
@@ -20,6 +21,10 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacem
 from wbc.agent.models import ActorCritic, actor_critic_for
 from wbc.agent.ppo import learning_rate, make_loss, make_optimizer, pick_precision
 from wbc.agent.reward_scaling import RewardScaler
+
+# the KL-adaptive lr (`agent.desired_kl`): the step of its scale after an update, and the scale's range
+KL_LR_STEP = 1.5
+KL_LR_SCALE_RANGE = (0.01, 1.0)
 
 LOSS_STATS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction",
               "explained_variance")
@@ -72,10 +77,11 @@ class PPOLearner:
         tk = self.loss_fn.tensor_keys
         self.loss_keys = [*self.ac.actor.in_keys, tk.action, tk.sample_log_prob, tk.advantage, tk.value_target,
                           tk.value]
+        self.lr_scale = 1.0  # the KL-adaptive lr's factor on the schedule's lr (1 while `desired_kl` is off)
 
     def set_agent_values(self, values: dict[str, float]) -> None:
-        """Put learner settings in force over the config's (a fired stage trigger's `lr`, `entropy_coef`); the
-        lr schedule, if any, then applies to the new `lr`. `{}` restores the config's."""
+        """Put learner settings in force over the config's (a fired stage trigger's `lr`, `entropy_coef`,
+        `desired_kl`); the lr schedule, if any, then applies to the new `lr`. `{}` restores the config's."""
         self.agent = {**self.base_agent, **values}
         self.loss_fn.entropy_coeff.fill_(self.agent["entropy_coef"])
 
@@ -84,7 +90,23 @@ class PPOLearner:
         return "fp32" if self.autocast_dtype is None else "bf16"
 
     def lr_at(self, frames_before: int) -> float:
-        return learning_rate(min(1.0, frames_before / self.sizes.total_frames), self.agent)
+        """The next update's lr: the schedule's at this point of training, times the KL-adaptive scale if it is on."""
+        scale = self.lr_scale if self.agent.get("desired_kl") else 1.0
+        return learning_rate(min(1.0, frames_before / self.sizes.total_frames), self.agent) * scale
+
+    def adapt_lr(self, kl: float) -> None:
+        """The KL-adaptive lr (`agent.desired_kl`, beyond the paper; the rule of rsl_rl's `adaptive` schedule, applied
+        once per update to `kl`, the mean KL of the policy after the update from the policy before it over the
+        batch's observations): above 2 x the target the next lr is 1.5x smaller, below half of it 1.5x larger, never
+        outside `KL_LR_SCALE_RANGE` times the schedule's lr. Off (None), it changes nothing."""
+        target = self.agent.get("desired_kl")
+        if not target:
+            return
+        low, high = KL_LR_SCALE_RANGE
+        if kl > 2.0 * target:
+            self.lr_scale = max(low, self.lr_scale / KL_LR_STEP)
+        elif kl < 0.5 * target:
+            self.lr_scale = min(high, self.lr_scale * KL_LR_STEP)
 
     def update(self, batch: TensorDict, lr: float) -> dict[str, float]:
         """One iteration's PPO epochs on `batch` (rewards scaled in place); returns the mean loss statistics."""
@@ -94,6 +116,13 @@ class PPOLearner:
             batch["next", "reward"] = self.reward_scaler(batch["next", "reward"], batch["next", "done"])
         sums: dict[str, float] = {}
         n_updates = 0
+        # the KL-adaptive lr measures the update exactly: the action distributions before and after it, on the
+        # batch's observations (TorchRL's kl_approx, the mean log-ratio of the sampled actions, is the one-sample
+        # estimate, and often negative after the epochs have raised the sampled actions' probabilities)
+        obs = batch["observation"].reshape(-1, batch["observation"].shape[-1]) if self.agent.get("desired_kl") else None
+        if obs is not None:
+            with torch.no_grad():
+                before = torch.log_softmax(self.ac.logits(obs).float(), -1)
         for epoch in range(self.sizes.epochs):
             if epoch == 0 or self.agent["recompute_gae_each_epoch"]:
                 with torch.no_grad():
@@ -112,18 +141,27 @@ class PPOLearner:
                 for k in LOSS_STATS:
                     sums[k] = sums.get(k, 0.0) + float(out[k].detach().mean())
                 sums["grad_norm"] = sums.get("grad_norm", 0.0) + float(grad_norm)
+        kl_update = math.nan  # (an empty metrics.csv cell) while the KL-adaptive lr is off
+        if obs is not None:
+            with torch.no_grad():
+                after = torch.log_softmax(self.ac.logits(obs).float(), -1)
+            kl_update = float((before.exp() * (before - after)).sum((-2, -1)).mean())
+            self.adapt_lr(kl_update)
         # the batch was learned from with the statistics it was collected with; the next one sees it too
         self.ac.obs_norm.update(batch["observation"])
         if self.policy is not self.ac.collector_policy:
             TensorDict.from_module(self.ac.collector_policy).data.to("cpu").to_module(self.policy)
-        return {f"loss/{k}" if k.startswith("loss") else f"train/{k}": v / n_updates for k, v in sums.items()}
+        return {**{f"loss/{k}" if k.startswith("loss") else f"train/{k}": v / n_updates for k, v in sums.items()},
+                "train/kl_update": kl_update}
 
     def state_dict(self) -> dict:
         return {"model": self.module.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "reward_scaler": self.reward_scaler.state_dict() if self.reward_scaler is not None else None}
+                "reward_scaler": self.reward_scaler.state_dict() if self.reward_scaler is not None else None,
+                "lr_scale": self.lr_scale}
 
     def load_state_dict(self, state: dict) -> None:
         self.module.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
         if self.reward_scaler is not None and state.get("reward_scaler") is not None:
             self.reward_scaler.load_state_dict(state["reward_scaler"])
+        self.lr_scale = float(state.get("lr_scale", 1.0))  # checkpoints from before the KL-adaptive lr: 1

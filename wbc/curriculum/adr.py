@@ -184,7 +184,7 @@ class LinearSchedule(ParamTerm):
         self.value = float(state["value"])
 
 
-AGENT_PARAMS = ("agent.lr", "agent.entropy_coef")  # the learner settings a stage trigger may set
+AGENT_PARAMS = ("agent.lr", "agent.entropy_coef", "agent.desired_kl")  # the learner settings a stage trigger may set
 
 
 class StageTrigger(SuccessBuffers):
