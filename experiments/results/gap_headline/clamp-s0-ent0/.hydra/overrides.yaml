@@ -1,0 +1,8 @@
+- reward=clamp
+- env=gap
+- seed=0
+- progress=false
+- budget.learner_threads=1
+- checkpoint_keep=0
+- checkpoint_every=20
+- 'curriculum.terms.take_off.set={agent.lr: 5.0e-5, agent.entropy_coef: 0.0}'

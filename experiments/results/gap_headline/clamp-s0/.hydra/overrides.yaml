@@ -1,0 +1,7 @@
+- reward=clamp
+- env=gap
+- seed=0
+- progress=false
+- budget.learner_threads=1
+- checkpoint_keep=0
+- checkpoint_every=20
