@@ -164,9 +164,9 @@ class AgentCfg:
     lr_schedule: str = "piecewise"
     lr_hold_fraction: float = 0.005
     lr_decay_end_fraction: float = 0.8
-    # the KL-adaptive learning rate (beyond the paper; null: off): after an update whose mean approximate KL is
-    # above 2 x desired_kl the lr is divided by 1.5, below desired_kl / 2 multiplied by 1.5, within 1 % and 100 % of
-    # the schedule's lr (wbc.agent.learner.PPOLearner.adapt_lr)
+    # the KL-adaptive learning rate (beyond the paper; null: off): after an update whose exact mean KL (the action
+    # distributions before and after it, `train/kl_update`) is above 2 x desired_kl the lr is divided by 1.5, below
+    # desired_kl / 2 multiplied by 1.5, within 1 % and 100 % of the schedule's lr (PPOLearner.adapt_lr)
     desired_kl: Optional[float] = None
     clip_epsilon: float = 0.2
     clip_value: bool = False
