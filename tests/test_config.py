@@ -60,7 +60,7 @@ def test_the_default_protocol_is_the_one_that_learns_here_per_env():
         (12_000_000, 16, 128)
     take_off = schema.curriculum_terms(make())["take_off"]
     assert take_off["kind"] == "trigger" and take_off["advance_at"] == 0.9
-    assert take_off["set"] == {"agent.lr": 5e-5, "agent.entropy_coef": 5e-4}
+    assert take_off["set"] == {"agent.lr": 5e-5, "agent.entropy_coef": 5e-4, "agent.desired_kl": 0.003}
     assert gap["adr"]["after"] == "take_off" and gap["adr"]["update_every"] == 16
     assert gap["evaluation"]["envs"] == ["gap", "gap_test"] and schema.check(make()) is None
     assert make(["env=gap_test"]).adr.after == "take_off"

@@ -273,8 +273,17 @@ def test_the_take_off_trigger_switches_lr_and_entropy_once_and_resumes_switched(
     assert all(float(x["adr/tolerance"]) == 3.0 for x in r[:first + 1])  # the ADR waited for the trigger
     subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", "budget.frames=3072"], capture_output=True,
                    text=True, timeout=300, check=True)
+    # the trigger also switched the KL-adaptive lr on (target 0.003): from 5e-5 the lr moves in steps of 1.5x and never
+    # above it, before and after the resume
+    steps = [5e-5 / 1.5 ** k for k in range(12)]
+
+    def on_a_step(x):
+        return any(float(x["lr"]) == pytest.approx(v, rel=1e-6) for v in steps)
+
+    assert all(on_a_step(x) for x in r[first:])
+    assert all(float(x["train/kl_update"]) > 0 for x in r[first:])
     resumed = rows(d)[len(r):]
-    assert resumed and all(float(x["lr"]) == pytest.approx(5e-5) for x in resumed)
+    assert resumed and all(on_a_step(x) for x in resumed)
     assert all(float(x["entropy_coef"]) == pytest.approx(5e-4) for x in resumed)
 
 

@@ -1,6 +1,6 @@
 # @package _global_
 # Table II's paper-network row under the learning protocol (issue 24 item 1): the one-run Gap-env protocol
-# (conf/protocol_env/learn_gap.yaml: 0.5 m until `take_off`, then the tolerance ADR at lr 5e-5, entropy 5e-4) with the
+# (conf/protocol_env/learn_gap.yaml: 0.5 m until `take_off`, then the tolerance ADR at lr 5e-5, entropy 5e-4, KL target 0.003) with the
 # paper's scan-block network at the update that keeps it stable on Corridor-env (4 epochs, lr 1e-4 in stage 1;
 # docs/training.md "Corridor-env needs the scan-block network"); both rewards x 3 seeds, evaluated at 0.05 m on
 # Gap-env-train and Gap-env-test (200 episodes each).
