@@ -73,10 +73,10 @@ def main() -> None:
         if info["termination"] == "collision":
             contacts = u.robot.collisions()
             if contacts:
-                body, link, other = contacts[0][0], contacts[0][1], contacts[0][2]
+                body, link, other, other_link = contacts[0]
                 parts["base" if body == u.robot.base_body else f"arm link {link}"] += 1
-                boxes = dict(zip(u.world._scene_bodies, u.scene.boxes))
-                kinds[boxes[other].kind if other in boxes else "other"] += 1
+                k = u.world.scene_box_index(other, other_link)
+                kinds[u.scene.boxes[k].kind if k is not None else "other"] += 1
                 x, y, _ = u.robot.pose
                 dists.append(float(np.hypot(u.scene.goal[0] - x, u.scene.goal[1] - y)))
         if ctrl is not None:

@@ -321,11 +321,11 @@ class WBCEnv(gym.Env):
         `obstacle`, `bookcase`, `block`) or `robot` (a self-collision); () before any collision this episode."""
         robot_bodies = (self.robot.base_body, self.robot.arm_body)
         out = set()
-        for body_a, link_a, body_b, _ in self._batch.last_contacts[self._row]:
+        for body_a, link_a, body_b, link_b in self._batch.last_contacts[self._row]:
             if body_b in robot_bodies:
                 what = "robot"
             else:
-                k = self.world.scene_box_index(body_b)
+                k = self.world.scene_box_index(body_b, link_b)
                 what = self.scene.boxes[k].kind if k is not None else f"body {body_b}"
             out.add(f"{self.robot.part_name(body_a, link_a)} -> {what}")
         return tuple(sorted(out))

@@ -65,6 +65,10 @@ def _silenced_stdout():
 # which does free it, and its bodies are built again in their first order (so they get their first ids back).
 FRESH_START_EVERY = 200
 
+# Scene boxes per PyBullet body (`World.set_boxes`): `createMultiBody` silently drops links past its 127th
+# (measured: 128 links build a body whose last link has no state), so a scene is split into bodies of at most this many.
+SCENE_LINKS_PER_BODY = 100
+
 
 class World:
     """A PyBullet DIRECT client with the scene's boxes addressed as one group. The robot's bodies and markers are
@@ -98,7 +102,10 @@ class World:
 
     # ------------------------------------------------------------------ scene
     def set_boxes(self, boxes: tuple[Box, ...]) -> None:
-        """Replace the scene by these boxes (static bodies in the scene collision group)."""
+        """Replace the scene by these boxes (static, in the scene collision group). They are built as the fixed links
+        of a few bodies (`SCENE_LINKS_PER_BODY` each) whose bases sit at the origin without a shape of their own, so
+        that each box's world pose is its centre exactly: one `createMultiBody` call costs about as much as one box
+        body did (~2 ms per call on the EPYC), so a Corridor-env layout of ~40 boxes goes from ~40 calls to one."""
         c = self.client
         if self._layouts >= self.fresh_start_every:
             self._fresh_start()
@@ -106,6 +113,7 @@ class World:
         for b in self._scene_bodies:
             c.removeBody(b)
         self._scene_bodies = []
+        shapes = []
         for box in boxes:
             he = tuple(round(v, 6) for v in box.half_extents)
             key = (he, box.kind)
@@ -113,17 +121,29 @@ class World:
                 col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=he)
                 vis = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=he, rgbaColor=_COLOURS[box.kind])
                 self._shapes[key] = (col, vis)
-            col, vis = self._shapes[key]
-            body = c.createMultiBody(0.0, col, vis, box.center)
-            c.setCollisionFilterGroupMask(body, -1, SCENE_GROUP, SCENE_GROUP | ROBOT_GROUP)
+            shapes.append(self._shapes[key])
+        for first in range(0, len(boxes), SCENE_LINKS_PER_BODY):
+            part = range(first, min(len(boxes), first + SCENE_LINKS_PER_BODY))
+            n = len(part)
+            body = c.createMultiBody(
+                baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=-1, basePosition=(0.0, 0.0, 0.0),
+                linkMasses=[0.0] * n, linkCollisionShapeIndices=[shapes[i][0] for i in part],
+                linkVisualShapeIndices=[shapes[i][1] for i in part], linkPositions=[boxes[i].center for i in part],
+                linkOrientations=[(0.0, 0.0, 0.0, 1.0)] * n, linkInertialFramePositions=[(0.0, 0.0, 0.0)] * n,
+                linkInertialFrameOrientations=[(0.0, 0.0, 0.0, 1.0)] * n, linkParentIndices=[0] * n,
+                linkJointTypes=[pybullet.JOINT_FIXED] * n, linkJointAxis=[(0.0, 0.0, 1.0)] * n)
+            for link in range(n):
+                c.setCollisionFilterGroupMask(body, link, SCENE_GROUP, SCENE_GROUP | ROBOT_GROUP)
             self._scene_bodies.append(body)
 
-    def scene_box_index(self, body: int) -> int | None:
-        """The position in the last `set_boxes` call of a scene body; None for any other body."""
+    def scene_box_index(self, body: int, link: int) -> int | None:
+        """The position in the last `set_boxes` call of the box that is this link of a scene body; None for any
+        other body."""
         try:
-            return self._scene_bodies.index(body)
+            k = self._scene_bodies.index(body)
         except ValueError:
             return None
+        return k * SCENE_LINKS_PER_BODY + link if link >= 0 else None
 
     def link_name(self, body: int, link: int) -> str:
         """A body's link name (link -1: its base link's)."""
