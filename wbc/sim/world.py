@@ -104,8 +104,9 @@ class World:
     def set_boxes(self, boxes: tuple[Box, ...]) -> None:
         """Replace the scene by these boxes (static, in the scene collision group). They are built as the fixed links
         of a few bodies (`SCENE_LINKS_PER_BODY` each) whose bases sit at the origin without a shape of their own, so
-        that each box's world pose is its centre exactly: one `createMultiBody` call costs about as much as one box
-        body did (~2 ms per call on the EPYC), so a Corridor-env layout of ~40 boxes goes from ~40 calls to one."""
+        that each box's world pose is its centre exactly. A `createMultiBody` call costs about the same whatever it
+        holds, so a Corridor-env layout of ~40 boxes goes from ~40 calls to one (6.4 -> 1.4 ms per layout alone on
+        the EPYC; docs/world.md)."""
         c = self.client
         if self._layouts >= self.fresh_start_every:
             self._fresh_start()
