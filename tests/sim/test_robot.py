@@ -214,3 +214,42 @@ def test_self_collision_floor_keeps_the_folded_arm_off_the_rack():
     assert self_contacts(RobotParams(self_collision_floor=True)) == 0
     with pytest.raises(ValueError, match="self_collision_floor"):
         RobotParams(joint_limit_mode="terminate", self_collision_floor=True)
+
+
+def test_rack_clearance_is_a_lower_bound_and_clears_the_arm_held_at_the_floor():
+    """`RackClearance.clear(q, m)` is True only where PyBullet's arm-rack distance exceeds m (and so no self-contact
+    is reported), sampled uniformly and in a band around the contact boundary; and it clears the states a policy
+    that rides the self-collision floor holds (~2 cm from the rack), which the rack pieces alone cannot."""
+    from wbc.sim.robot import RACK_SELF_COLLISION_LINKS
+
+    world = World()
+    robot = Robot(world, RobotParams(joint_limit_mode="clamp", clamp_mode="clip_cmd", self_collision_floor=True))
+    rc, kin = robot.kin.rack_clearance, robot.kin
+    q1s, floor = kin.q4_floor
+    rng = np.random.default_rng(3)
+    n = 600
+    q1 = rng.uniform(robot.lower[0], robot.upper[0], n)
+    band = np.interp(q1, q1s, floor) + rng.uniform(-0.15, 0.1, n)
+    q = np.stack([q1, np.where(np.arange(n) % 2, band, rng.uniform(robot.lower[1], robot.upper[1], n))], axis=1)
+    q[:, 1] = np.clip(q[:, 1], robot.lower[1], robot.upper[1])
+
+    def distance(qq) -> float:
+        robot.reset(0.0, 0.0, 0.0, *qq)
+        pts = world.client.getClosestPoints(robot.arm_body, robot.base_body, 1.0, linkIndexB=1)
+        return min(pt[8] for pt in pts if pt[3] in RACK_SELF_COLLISION_LINKS)
+
+    d = np.array([distance(qq) for qq in q])
+    for margin in (0.0, 0.01):
+        clear = rc.clear(q, margin)
+        assert not np.any(clear & (d <= margin)), q[clear & (d <= margin)]
+        assert clear[d > margin + 0.02].mean() > 0.95  # and it is not vacuous
+    contacts = np.array([bool(robot.reset(0.0, 0.0, 0.0, *qq) or robot.self_contacts()) for qq in q])
+    assert contacts.sum() >= 50 and not np.any(contacts & rc.clear(q, 0.0))
+
+    at_floor = np.stack([q1, np.interp(q1, q1s, floor)], axis=1)[q1 > 0.6]  # where the floor is above q4's limit
+    saved, kin.rack_clearance = kin.rack_clearance, None
+    pieces = kin.may_touch(np.zeros((len(at_floor), 3)), at_floor, np.full((len(at_floor), 1, 6), 1e3), 0.0)
+    kin.rack_clearance = saved
+    with_bound = kin.may_touch(np.zeros((len(at_floor), 3)), at_floor, np.full((len(at_floor), 1, 6), 1e3), 0.0)
+    assert pieces.mean() > 0.3 and with_bound.mean() < 0.05, (pieces.mean(), with_bound.mean())
+    world.close()

@@ -134,6 +134,7 @@ class Kinematics:
         self.lower, self.upper = np.array(p.joint_lower_rad), np.array(p.joint_upper_rad)
         self.clip_cmd = p.joint_limit_mode == "clamp" and p.clamp_mode == "clip_cmd"
         self.q4_floor: tuple[np.ndarray, np.ndarray] | None = None  # (q1 grid, lowest safe q4): Robot sets it
+        self.rack_clearance: RackClearance | None = None  # the arm-rack distance bound: Robot sets it
         self.pieces, self.rack = pieces, rack
         frames = ("base", "mount", "upper", "fore")
         self._piece_frame = np.array([frames.index(pc.frame) for pc in pieces])
@@ -287,7 +288,8 @@ class Kinematics:
         as xmin, ymin, zmin, xmax, ymax, zmax; padding rows far away) nor of the camera rack: there PyBullet can
         report no contact, so it need not be asked. A separating-axis test of each piece's rectangle against each
         box's, with the height ranges compared too; the rectangles contain the links' own AABBs (measured in
-        `collision_pieces`), so the test is conservative by construction (tests/sim/test_robot.py samples it)."""
+        `collision_pieces`), so the test is conservative by construction (tests/sim/test_robot.py samples it). Where
+        only the rack pieces overlap, `RackClearance`'s distance bound decides instead (also conservative)."""
         origins, angles = self._piece_frames(pose, q)
         centre, c, s = self._piece_obbs(origins, angles)
         touch = _any_overlap(centre, c, s, self._piece_h, self._piece_z, boxes, margin_m)
@@ -297,6 +299,9 @@ class Kinematics:
         sel = self._rack_pairs
         rack_hit = _any_overlap(centre[:, sel], c[:, sel], s[:, sel], self._piece_h[sel], self._piece_z[sel],
                                 np.broadcast_to(self._rack_box, (len(pose), 1, 6)), margin_m)
+        if self.rack_clearance is not None and rack_hit.any():  # the pieces are coarse: the distance bound decides
+            rows = np.flatnonzero(rack_hit & ~touch)
+            rack_hit[rows] = ~self.rack_clearance.clear(q[rows], margin_m)
         return touch | rack_hit
 
 
@@ -347,6 +352,87 @@ def _obb_aabb_any(centre, c, s, half, z, boxes, margin, out):  # pragma: no cove
 _Q4_FLOORS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}  # Robot._q4_floor's, per parameters
 
 
+class RackClearance:
+    """A lower bound on the distance between the arm and its camera rack for any (q1, q4), so that the batched step
+    need not ask PyBullet about a self-contact that cannot happen (`Kinematics.may_touch`).
+
+    The rack-pair pieces' rectangles are coarse: a policy that holds its arm folded near the rack (as the clamp
+    with `self_collision_floor` does, ~2 cm away) overlaps them on ~90 % of its steps, and each such step cost a
+    PyBullet sync and contact query. Here PyBullet's own distance between the rack and the arm links that may touch
+    it (`RACK_SELF_COLLISION_LINKS`) is taken at the nearest node of a `STEP_RAD` grid over (q1, q4), computed the
+    first time a state needs that node (in a private PyBullet client holding only the robot, so no sim's bodies
+    move) and kept for the process. Between the node and q the distance can shrink by at most
+    `r1 |dq1| + r4 |dq4|`: turning a joint by dq moves no point further than its distance from the joint's axis
+    times |dq|. r4 bounds the links beyond joint 4 (their AABB corners' distance from its axis point, rigid), r1
+    adds the fixed distance between the two axes. A state is clear when that bound exceeds the contact margin by
+    `EPS_M` (slack for the difference between PyBullet's closest-point and contact computations)."""
+
+    STEP_RAD = math.radians(0.5)
+    EPS_M = 1e-3
+    MAX_M = 0.2  # distances beyond this are stored as this (a lower bound still)
+
+    def __init__(self, params: RobotParams) -> None:
+        self.params = params
+        self.lower, self.upper = np.array(params.joint_lower_rad), np.array(params.joint_upper_rad)
+        self.shape = tuple(int(np.ceil((self.upper[k] - self.lower[k]) / self.STEP_RAD)) + 1 for k in range(2))
+        self.dist = np.full(self.shape, np.nan)  # per node, NaN until first needed
+        self._robot: Robot | None = None
+        self.r1 = self.r4 = math.inf
+
+    def _start(self) -> Robot:
+        """The private robot (base at the origin, yaw 0: the arm-rack distance does not depend on the base pose) and
+        the two radii."""
+        from dataclasses import replace
+
+        robot = Robot(World(), replace(self.params, self_collision_floor=False))
+        robot.pose[:] = 0.0
+        robot.sync()
+        w, arm = robot.world, robot.arm_body
+        axis1, axis4 = w.link_frame(arm, Q1_INDEX)[0], w.link_frame(arm, Q4_INDEX)[0]
+        corners = []
+        for link in RACK_SELF_COLLISION_LINKS:
+            box = np.array(w.link_aabb(arm, link)).reshape(2, 3)  # lo, hi
+            corners += [box[[bx, by, bz], [0, 1, 2]] for bx in (0, 1) for by in (0, 1) for bz in (0, 1)]
+        self.r4 = float(np.linalg.norm(np.array(corners) - axis4, axis=1).max())
+        self.r1 = float(np.linalg.norm(axis4 - axis1)) + self.r4
+        return robot
+
+    def _probe(self, i: int, j: int) -> float:
+        if self._robot is None:
+            self._robot = self._start()
+        r = self._robot
+        q1 = min(self.lower[0] + i * self.STEP_RAD, self.upper[0])
+        q4 = min(self.lower[1] + j * self.STEP_RAD, self.upper[1])
+        r.world.set_joint(r.arm_body, Q1_INDEX, q1)
+        r.world.set_joint(r.arm_body, Q4_INDEX, q4)
+        pts = r.world.client.getClosestPoints(r.arm_body, r.base_body, self.MAX_M, linkIndexB=1)
+        return min((pt[8] for pt in pts if pt[3] in RACK_SELF_COLLISION_LINKS), default=self.MAX_M)
+
+    def clear(self, q: np.ndarray, margin_m: float) -> np.ndarray:
+        """[n] bools for joints `q` [n, 2]: True where the arm is certainly more than `margin_m` from its rack."""
+        idx = np.rint((q - self.lower) / self.STEP_RAD).astype(np.int64)
+        for k in range(2):
+            np.clip(idx[:, k], 0, self.shape[k] - 1, out=idx[:, k])
+        d = self.dist[idx[:, 0], idx[:, 1]]
+        for i, j in {(int(a), int(b)) for a, b in idx[np.isnan(d)]}:
+            self.dist[i, j] = self._probe(i, j)
+        d = self.dist[idx[:, 0], idx[:, 1]]
+        nodes = np.minimum(self.lower + idx * self.STEP_RAD, self.upper)
+        lost = self.r1 * np.abs(q[:, 0] - nodes[:, 0]) + self.r4 * np.abs(q[:, 1] - nodes[:, 1])
+        return d - lost > margin_m + self.EPS_M
+
+
+_RACK_CLEARANCES: dict[tuple, RackClearance] = {}  # per parameters, shared by a process's sims
+
+
+def rack_clearance(params: RobotParams) -> RackClearance:
+    """The process's `RackClearance` for these joint limits (the other parameters do not change the geometry)."""
+    key = (params.joint_lower_rad, params.joint_upper_rad)
+    if key not in _RACK_CLEARANCES:
+        _RACK_CLEARANCES[key] = RackClearance(params)
+    return _RACK_CLEARANCES[key]
+
+
 class Robot:
     """One sim's robot: its PyBullet bodies and a row of a `RobotState` (its own, or a batch's after `bind`); the
     arithmetic is `Kinematics`', shared with the batched env."""
@@ -364,6 +450,7 @@ class Robot:
         self.bind(RobotState(1), 0)
         if params.self_collision_floor:
             self.kin.q4_floor = self._q4_floor()
+        self.kin.rack_clearance = rack_clearance(params)
 
     def bind(self, state: RobotState, row: int) -> None:
         """Keep this robot's state in row `row` of `state` (copying the current values there)."""
