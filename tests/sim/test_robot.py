@@ -220,11 +220,12 @@ def test_rack_clearance_is_a_lower_bound_and_clears_the_arm_held_at_the_floor():
     """`RackClearance.clear(q, m)` is True only where PyBullet's arm-rack distance exceeds m (and so no self-contact
     is reported), sampled uniformly and in a band around the contact boundary; and it clears the states a policy
     that rides the self-collision floor holds (~2 cm from the rack), which the rack pieces alone cannot."""
-    from wbc.sim.robot import RACK_SELF_COLLISION_LINKS
+    from wbc.sim.robot import RACK_SELF_COLLISION_LINKS, RackClearance
 
     world = World()
     robot = Robot(world, RobotParams(joint_limit_mode="clamp", clamp_mode="clip_cmd", self_collision_floor=True))
-    rc, kin = robot.kin.rack_clearance, robot.kin
+    kin = robot.kin
+    rc = kin.rack_clearance = RackClearance(robot.p)  # a fresh one: the process's is shared with other tests
     q1s, floor = kin.q4_floor
     rng = np.random.default_rng(3)
     n = 600
@@ -239,7 +240,10 @@ def test_rack_clearance_is_a_lower_bound_and_clears_the_arm_held_at_the_floor():
         return min(pt[8] for pt in pts if pt[3] in RACK_SELF_COLLISION_LINKS)
 
     d = np.array([distance(qq) for qq in q])
-    for margin in (0.0, 0.01):
+    assert not rc.clear(q, 0.0).any()  # nothing is probed before a node's third visit ...
+    for _ in range(rc.PROBE_AFTER_VISITS - 1):
+        rc.clear(q, 0.0)
+    for margin in (0.0, 0.01):  # ... then every one is
         clear = rc.clear(q, margin)
         assert not np.any(clear & (d <= margin)), q[clear & (d <= margin)]
         assert clear[d > margin + 0.02].mean() > 0.95  # and it is not vacuous
@@ -250,6 +254,8 @@ def test_rack_clearance_is_a_lower_bound_and_clears_the_arm_held_at_the_floor():
     saved, kin.rack_clearance = kin.rack_clearance, None
     pieces = kin.may_touch(np.zeros((len(at_floor), 3)), at_floor, np.full((len(at_floor), 1, 6), 1e3), 0.0)
     kin.rack_clearance = saved
+    for _ in range(rc.PROBE_AFTER_VISITS - 1):
+        kin.may_touch(np.zeros((len(at_floor), 3)), at_floor, np.full((len(at_floor), 1, 6), 1e3), 0.0)
     with_bound = kin.may_touch(np.zeros((len(at_floor), 3)), at_floor, np.full((len(at_floor), 1, 6), 1e3), 0.0)
     assert pieces.mean() > 0.3 and with_bound.mean() < 0.05, (pieces.mean(), with_bound.mean())
     world.close()

@@ -360,14 +360,15 @@ class RackClearance:
     with `self_collision_floor` does, ~2 cm away) overlaps them on ~90 % of its steps, and each such step cost a
     PyBullet sync and contact query. Here PyBullet's own distance between the rack and the arm links that may touch
     it (`RACK_SELF_COLLISION_LINKS`) is taken at the nearest node of a `STEP_RAD` grid over (q1, q4), computed the
-    first time a state needs that node (in a private PyBullet client holding only the robot, so no sim's bodies
-    move) and kept for the process. Between the node and q the distance can shrink by at most
+    third time a state needs that node (in a private PyBullet client holding only the robot, so no sim's bodies
+    move; until then the rack is asked about as before) and kept for the process. Between the node and q the distance can shrink by at most
     `r1 |dq1| + r4 |dq4|`: turning a joint by dq moves no point further than its distance from the joint's axis
     times |dq|. r4 bounds the links beyond joint 4 (their AABB corners' distance from its axis point, rigid), r1
     adds the fixed distance between the two axes. A state is clear when that bound exceeds the contact margin by
     `EPS_M` (slack for the difference between PyBullet's closest-point and contact computations)."""
 
     STEP_RAD = math.radians(0.5)
+    PROBE_AFTER_VISITS = 3  # a probe costs about one PyBullet contact query: worth it for nodes a policy returns to
     EPS_M = 1e-3
     MAX_M = 0.2  # distances beyond this are stored as this (a lower bound still)
 
@@ -375,7 +376,8 @@ class RackClearance:
         self.params = params
         self.lower, self.upper = np.array(params.joint_lower_rad), np.array(params.joint_upper_rad)
         self.shape = tuple(int(np.ceil((self.upper[k] - self.lower[k]) / self.STEP_RAD)) + 1 for k in range(2))
-        self.dist = np.full(self.shape, np.nan)  # per node, NaN until first needed
+        self.dist = np.full(self.shape, np.nan)  # per node, NaN until probed
+        self.visits = np.zeros(self.shape, dtype=np.int64)  # calls that needed the node before it was probed
         self._robot: Robot | None = None
         self.r1 = self.r4 = math.inf
 
@@ -415,11 +417,16 @@ class RackClearance:
             np.clip(idx[:, k], 0, self.shape[k] - 1, out=idx[:, k])
         d = self.dist[idx[:, 0], idx[:, 1]]
         for i, j in {(int(a), int(b)) for a, b in idx[np.isnan(d)]}:
-            self.dist[i, j] = self._probe(i, j)
+            self.visits[i, j] += 1
+            if self.visits[i, j] >= self.PROBE_AFTER_VISITS:
+                self.dist[i, j] = self._probe(i, j)
         d = self.dist[idx[:, 0], idx[:, 1]]
-        nodes = np.minimum(self.lower + idx * self.STEP_RAD, self.upper)
-        lost = self.r1 * np.abs(q[:, 0] - nodes[:, 0]) + self.r4 * np.abs(q[:, 1] - nodes[:, 1])
-        return d - lost > margin_m + self.EPS_M
+        out = np.zeros(len(q), dtype=bool)  # not clear where the node is not probed yet
+        ok = np.flatnonzero(~np.isnan(d))
+        nodes = np.minimum(self.lower + idx[ok] * self.STEP_RAD, self.upper)
+        lost = self.r1 * np.abs(q[ok, 0] - nodes[:, 0]) + self.r4 * np.abs(q[ok, 1] - nodes[:, 1])
+        out[ok] = d[ok] - lost > margin_m + self.EPS_M
+        return out
 
 
 _RACK_CLEARANCES: dict[tuple, RackClearance] = {}  # per parameters, shared by a process's sims
