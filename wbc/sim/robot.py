@@ -361,8 +361,8 @@ class RackClearance:
     PyBullet sync and contact query. Here PyBullet's own distance between the rack and the arm links that may touch
     it (`RACK_SELF_COLLISION_LINKS`) is taken at the nearest node of a `STEP_RAD` grid over (q1, q4), computed the
     third time a state needs that node (in a private PyBullet client holding only the robot, so no sim's bodies
-    move; until then the rack is asked about as before) and kept for the process. Between the node and q the distance can shrink by at most
-    `r1 |dq1| + r4 |dq4|`: turning a joint by dq moves no point further than its distance from the joint's axis
+    move; until then the rack is asked about as before) and kept for the process. Between the node and q the
+    distance can shrink by at most `r1 |dq1| + r4 |dq4|`: turning a joint by dq moves no point further than its distance from the joint's axis
     times |dq|. r4 bounds the links beyond joint 4 (their AABB corners' distance from its axis point, rigid), r1
     adds the fixed distance between the two axes. A state is clear when that bound exceeds the contact margin by
     `EPS_M` (slack for the difference between PyBullet's closest-point and contact computations)."""
@@ -399,14 +399,17 @@ class RackClearance:
         self.r1 = float(np.linalg.norm(axis4 - axis1)) + self.r4
         return robot
 
+    def _nodes(self, idx: np.ndarray) -> np.ndarray:
+        """(q1, q4) [n, 2] of grid nodes `idx` [n, 2] (the last node of each axis is its upper limit)."""
+        return np.minimum(self.lower + idx * self.STEP_RAD, self.upper)
+
     def _probe(self, i: int, j: int) -> float:
         if self._robot is None:
             self._robot = self._start()
         r = self._robot
-        q1 = min(self.lower[0] + i * self.STEP_RAD, self.upper[0])
-        q4 = min(self.lower[1] + j * self.STEP_RAD, self.upper[1])
-        r.world.set_joint(r.arm_body, Q1_INDEX, q1)
-        r.world.set_joint(r.arm_body, Q4_INDEX, q4)
+        q1, q4 = self._nodes(np.array([[i, j]]))[0]
+        r.world.set_joint(r.arm_body, Q1_INDEX, float(q1))
+        r.world.set_joint(r.arm_body, Q4_INDEX, float(q4))
         pts = r.world.client.getClosestPoints(r.arm_body, r.base_body, self.MAX_M, linkIndexB=1)
         return min((pt[8] for pt in pts if pt[3] in RACK_SELF_COLLISION_LINKS), default=self.MAX_M)
 
@@ -423,7 +426,7 @@ class RackClearance:
         d = self.dist[idx[:, 0], idx[:, 1]]
         out = np.zeros(len(q), dtype=bool)  # not clear where the node is not probed yet
         ok = np.flatnonzero(~np.isnan(d))
-        nodes = np.minimum(self.lower + idx[ok] * self.STEP_RAD, self.upper)
+        nodes = self._nodes(idx[ok])
         lost = self.r1 * np.abs(q[ok, 0] - nodes[:, 0]) + self.r4 * np.abs(q[ok, 1] - nodes[:, 1])
         out[ok] = d[ok] - lost > margin_m + self.EPS_M
         return out
