@@ -1,0 +1,5 @@
+- resume=experiments/results/table1_floor/clamp-s2
+- budget.frames=12288000
+- progress=false
+- budget.learner_threads=2
+- evaluation.workers=2
