@@ -143,6 +143,8 @@ def _cast_sector(boxes, i, near, k, origins, j0, j1, ref, rel, inv, r_min, r_max
         for t in range(spans):
             if spans == 3:  # the span, and its copies one turn either side (it may cross +-pi)
                 shift = (t - 1) * 4.0
+                if hi + shift < rel[0] or lo + shift > rel[g - 1]:
+                    continue  # this copy misses the sensor's beams: its search would find no ray
                 lo_j = np.searchsorted(rel, lo + shift, side="left")
                 hi_j = np.searchsorted(rel, hi + shift, side="right")
             for j in range(lo_j, hi_j):
