@@ -15,8 +15,11 @@ start to exit. Measure alone on the machine: a training beside it halves what it
 
 JSON: {"cpu", "machine", "protocol", "seeds": [{"seed", "minutes", "frames", "final_tolerance", "train_success",
 "stage1": {...}, "stage2": {...}}], "median_minutes"} (one-run: "run" instead of the stages); `train_success` is the
-success of the last 10 % of the (last stage's) training episodes at the final tolerance. `--with-speed-rows` also runs `wbc_vs_sb3.py` and `env_step.py` first and
-stores their JSON under "speed", so that one command gives every speed figure of a session.
+success of the last 10 % of the (last stage's) training episodes at the final tolerance. The JSON is rewritten after
+the speed rows and after every seed, so a stopped run keeps what it measured. `--with-speed-rows` also runs
+`wbc_vs_sb3.py`, `env_step.py` and `train_throughput.py`'s batched-env rows (16 sims, one core) first and stores their
+JSON under "speed", with the issue's ratios under "speed"/"ratios" (`speed_ratios`), so that one command gives every
+speed figure of a session.
 """
 
 from __future__ import annotations
@@ -109,13 +112,33 @@ def train_success(run_dir: Path, after_frame: int = 0) -> float | None:
     return sum(at_final) / len(at_final) if at_final else None
 
 
+# the speed benchmarks of `--with-speed-rows`: (name, script, arguments); each writes experiments/bench/<name>.json
+SPEED_ROWS = (("wbc_vs_sb3", "wbc_vs_sb3.py", ()), ("env_step", "env_step.py", ()),
+              ("train_throughput_s16", "train_throughput.py",
+               ("--sims", "16", "--layouts", "1x16", "--skip-e2e", "--rounds", "5", "--env-steps", "3000")))
+
+
 def speed_rows() -> dict:
     out = {}
-    for name, script in (("wbc_vs_sb3", "wbc_vs_sb3.py"), ("env_step", "env_step.py")):
+    for name, script, extra in SPEED_ROWS:
         path = HERE / f"{name}.json"
-        subprocess.run([sys.executable, str(HERE / script), "--out", str(path)], cwd=ROOT, check=True)
+        subprocess.run([sys.executable, str(HERE / script), *extra, "--out", str(path)], cwd=ROOT, check=True)
         out[name] = json.loads(path.read_text())
+    out["ratios"] = speed_ratios(out)
     return out
+
+
+def speed_ratios(rows: dict) -> dict:
+    """The issue's speed ratios from the rows of one run: wbc (synchronous and with prefetch) over SB3 stepping the
+    same `SimBatch`, Corridor-env's batched step at 16 sims over Gap-env's, and the learning preset's end-to-end
+    frames/s (with prefetch) over one core's batched Gap-env rate."""
+    fps = rows["wbc_vs_sb3"]["frames_per_s"]
+    env = rows["train_throughput_s16"]["results"]["env_sim_steps_per_s_one_core"]
+    gap, corridor = env["wbc/Gap-v0"]["batched_16"], env["wbc/Corridor-v0"]["batched_16"]
+    return {"wbc_over_sb3_simbatch": fps["wbc_ppo_fast"] / fps["sb3_simbatch_vecenv"],
+            "wbc_prefetch_over_sb3_simbatch": fps["wbc_ppo_fast_prefetch"] / fps["sb3_simbatch_vecenv"],
+            "corridor_over_gap_batched_16": corridor / gap,
+            "e2e_prefetch_over_gap_batched_16": fps["wbc_ppo_fast_prefetch"] / gap}
 
 
 def main() -> None:
@@ -144,9 +167,15 @@ def main() -> None:
                 "stage2": "+experiment=gap_adr_finetune fork=<stage 1>", "window": args.window,
                 "stage1_success": args.stage1_success, "final_success": args.final_success, "extra": args.extra}
     payload: dict = {"cpu": cpu_model(), "machine": machine_record(), "protocol": protocol}
+    def write(payload: dict, seeds: list[dict]) -> None:  # after the speed rows and after every seed
+        payload["seeds"] = seeds
+        payload["median_minutes"] = statistics.median(r["minutes"] for r in seeds) if seeds else None
+        args.out.write_text(json.dumps(payload, indent=1) + "\n")
+
+    seeds: list[dict] = []
     if args.with_speed_rows:
         payload["speed"] = speed_rows()
-    seeds = []
+        write(payload, seeds)
     for seed in args.seeds:
         base = args.runs_dir / f"s{seed}"
         base.mkdir(parents=True, exist_ok=False)  # a fresh directory: the figures are from scratch
@@ -158,6 +187,7 @@ def main() -> None:
                    "reached": run["goal_met"], "run": run}
             print(json.dumps({k: v for k, v in row.items() if k != "run"}), flush=True)
             seeds.append(row)
+            write(payload, seeds)
             continue
         s1 = run_stage(["protocol=paper", "agent=ppo_fast", "env=gap", "reward=clamp", "adr=fixed", "budget=compare",
                         f"seed={seed}", f"budget.frames={args.stage1_frames}", *args.extra], base / "stage1", args.window,
@@ -172,9 +202,8 @@ def main() -> None:
                "reached": s1["goal_met"] and s2["goal_met"], "stage1": s1, "stage2": s2}
         print(json.dumps({k: v for k, v in row.items() if not k.startswith("stage")}), flush=True)
         seeds.append(row)
-    payload["seeds"] = seeds
-    payload["median_minutes"] = statistics.median(r["minutes"] for r in seeds)
-    args.out.write_text(json.dumps(payload, indent=1) + "\n")
+        write(payload, seeds)
+    write(payload, seeds)
     print(f"median {payload['median_minutes']:.1f} minutes over seeds {args.seeds}; wrote {args.out}")
 
 

@@ -60,3 +60,14 @@ def test_the_protocol_runs_and_the_json_is_written(tmp_path, protocol):
     else:
         assert seed["run"]["frames"] == seed["frames"] == 128
     assert r["cpu"] and r["median_minutes"] == seed["minutes"] > 0
+
+
+def test_speed_ratios_are_read_off_the_rows_of_one_run():
+    rows = {"wbc_vs_sb3": {"frames_per_s": {"wbc_ppo_fast": 3000.0, "wbc_ppo_fast_prefetch": 6000.0,
+                                            "sb3_simbatch_vecenv": 4000.0, "sb3_dummyvecenv": 1000.0}},
+            "train_throughput_s16": {"results": {"env_sim_steps_per_s_one_core": {
+                "wbc/Gap-v0": {"batched_16": 20000.0}, "wbc/Corridor-v0": {"batched_16": 15000.0}}}}}
+    r = ttr.speed_ratios(rows)
+    assert r == {"wbc_over_sb3_simbatch": 0.75, "wbc_prefetch_over_sb3_simbatch": 1.5,
+                 "corridor_over_gap_batched_16": 0.75, "e2e_prefetch_over_gap_batched_16": 0.3}
+    assert {name for name, _, _ in ttr.SPEED_ROWS} == {"wbc_vs_sb3", "env_step", "train_throughput_s16"}
