@@ -133,11 +133,14 @@ def speed_ratios(rows: dict) -> dict:
     same `SimBatch`, Corridor-env's batched step at 16 sims over Gap-env's, and the learning preset's end-to-end
     frames/s (with prefetch) over one core's batched Gap-env rate."""
     fps = rows["wbc_vs_sb3"]["frames_per_s"]
-    env = rows["train_throughput_s16"]["results"]["env_sim_steps_per_s_one_core"]
+    results = rows["train_throughput_s16"]["results"]
+    env = results["env_sim_steps_per_s_one_core"]
     gap, corridor = env["wbc/Gap-v0"]["batched_16"], env["wbc/Corridor-v0"]["batched_16"]
+    # the per-round ratio where the benchmark measured the two envs next to each other, else the medians' ratio
+    paired = results.get("corridor_over_gap_paired", {}).get("batched_16")
     return {"wbc_over_sb3_simbatch": fps["wbc_ppo_fast"] / fps["sb3_simbatch_vecenv"],
             "wbc_prefetch_over_sb3_simbatch": fps["wbc_ppo_fast_prefetch"] / fps["sb3_simbatch_vecenv"],
-            "corridor_over_gap_batched_16": corridor / gap,
+            "corridor_over_gap_batched_16": paired if paired is not None else corridor / gap,
             "e2e_prefetch_over_gap_batched_16": fps["wbc_ppo_fast_prefetch"] / gap}
 
 

@@ -280,22 +280,31 @@ def main() -> None:
     affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     _one_core()
     env_res = {}
-    for env_id in ENV_IDS:
-        rounds = []
-        for _ in range(args.rounds):  # single and batched alternate, so that both see the same load
+    rounds: dict[str, list[dict]] = {env_id: [] for env_id in ENV_IDS}
+    # single and batched alternate, and so do the envs, round by round, so that all see the same load (this VM's
+    # speed drifts by more than the envs differ between minutes)
+    for _ in range(args.rounds):
+        for env_id in ENV_IDS:
             row = {"single": env_single(env_id, args.env_steps)}
             if args.old_tree is not None:
                 row["single_old_code"] = env_single_tree(env_id, args.env_steps, args.old_tree)
             for n in args.sims:
                 row[f"batched_{n}"] = env_batched(env_id, n, max(1, args.env_steps // n))
-            rounds.append(row)
-        e = {k: med(r[k] for r in rounds) for k in rounds[0]}
+            rounds[env_id].append(row)
+    for env_id in ENV_IDS:
+        rs = rounds[env_id]
+        e = {k: med(r[k] for r in rs) for k in rs[0]}
         for n in args.sims:
-            e[f"batched_{n}_over_single"] = med(r[f"batched_{n}"] / r["single"] for r in rounds)
+            e[f"batched_{n}_over_single"] = med(r[f"batched_{n}"] / r["single"] for r in rs)
             if args.old_tree is not None:
-                e[f"batched_{n}_over_single_old_code"] = med(r[f"batched_{n}"] / r["single_old_code"] for r in rounds)
+                e[f"batched_{n}_over_single_old_code"] = med(r[f"batched_{n}"] / r["single_old_code"] for r in rs)
         env_res[env_id] = e
     res["env_sim_steps_per_s_one_core"] = env_res
+    # Corridor-env's rate over Gap-env's, per round (the two measured next to each other), then the median
+    gap, corridor = rounds.get("wbc/Gap-v0"), rounds.get("wbc/Corridor-v0")
+    if gap and corridor:
+        res["corridor_over_gap_paired"] = {f"batched_{n}": med(c[f"batched_{n}"] / g[f"batched_{n}"]
+                                                             for g, c in zip(gap, corridor)) for n in args.sims}
     if affinity is not None:
         os.sched_setaffinity(0, affinity)
 
@@ -378,6 +387,8 @@ def main() -> None:
             print(f"{env_id:16s} single, code before the array step {e['single_old_code']:7.0f} sim-steps/s")
         print(f"{env_id:16s} single {e['single']:7.0f} sim-steps/s | " + " | ".join(
             f"batched {n}: {e[f'batched_{n}']:7.0f} ({e[f'batched_{n}_over_single']:.1f}x)" for n in args.sims))
+    for k, v in res.get("corridor_over_gap_paired", {}).items():
+        print(f"Corridor-env / Gap-env, {k.replace('_', ' ')} sims, median of the rounds' ratios: {v:.2f}x")
     for layout, v in col.items():
         print(f"collector {layout:5s} {v:7.2f}x" if "_over_" in layout else
               f"collector {layout:5s} {v:7.0f} frames/s")

@@ -71,3 +71,5 @@ def test_speed_ratios_are_read_off_the_rows_of_one_run():
     assert r == {"wbc_over_sb3_simbatch": 0.75, "wbc_prefetch_over_sb3_simbatch": 1.5,
                  "corridor_over_gap_batched_16": 0.75, "e2e_prefetch_over_gap_batched_16": 0.3}
     assert {name for name, _, _ in ttr.SPEED_ROWS} == {"wbc_vs_sb3", "env_step", "train_throughput_s16"}
+    rows["train_throughput_s16"]["results"]["corridor_over_gap_paired"] = {"batched_16": 0.9}  # measured in pairs
+    assert ttr.speed_ratios(rows)["corridor_over_gap_batched_16"] == 0.9
