@@ -44,6 +44,11 @@ def test_episodes_binned_by_the_layouts_features():
         assert sum(r["successes"] for r in rows) == s["successes"]
         assert all(a["range"][1] == pytest.approx(b["range"][0]) for a, b in zip(rows, rows[1:]))
         assert sum(sum(r["terminations"].values()) for r in rows) == 6
+    rows = s["episode_rows"]  # one per episode, in seed order, with the features the bins were made from
+    assert [r["seed"] for r in rows] == list(range(6)) and sum(r["success"] for r in rows) == s["successes"]
+    assert {r["termination"] for r in rows} <= set(s["terminations"]) and all(set(GAP_FEATURES) <= set(r) for r in rows)
+    first = by["goal_depth_m"][0]
+    assert sum(first["range"][0] <= r["goal_depth_m"] <= first["range"][1] for r in rows) >= first["episodes"]
     lo, hi = by["tunnel_width_m"][0]["range"][0], by["tunnel_width_m"][-1]["range"][1]
     assert GAP_TEST["tunnel_width_m"][0] <= lo < hi <= GAP_TEST["tunnel_width_m"][1]
     from wbc.evaluation import rollouts

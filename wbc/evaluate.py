@@ -5,7 +5,8 @@ rate with its 95 % Wilson interval, the termination histogram, the collision epi
 Panda link) and per obstacle kind touched, the mean final EE-goal distance of unsuccessful
 episodes, the mean episode time and return; with `bins=[<feature>, ...]` also `by_feature`: the same per
 equal-width bin (`bin_count`) of each layout feature the env's scenes record (Gap-env: tunnel_width_m,
-tunnel_length_m, goal_depth_m, goal_lateral_m).
+tunnel_length_m, goal_depth_m, goal_lateral_m), and `episode_rows`: each episode's seed, ending, final distance, time,
+contacts and layout features, for splits by several features at once.
 """
 
 from __future__ import annotations

@@ -223,10 +223,15 @@ def summarise(results: list[EpisodeResult], bins: dict[str, int] | None = None) 
     """Success rate (Wilson 95 %), endings, the collision episodes per robot part and per obstacle kind they touched
     (`collisions_by_part`, `collisions_by_obstacle`: an episode counts once under each part / kind its contacts
     name), the mean final EE-goal distance of unsuccessful episodes, mean time and return; with `bins`
-    ({feature: count}) also `by_feature`: the same per equal-width bin of each layout feature."""
+    ({feature: count}) also `by_feature`: the same per equal-width bin of each layout feature, and `episode_rows`:
+    one row per episode (reset seed, ending, success, final EE-goal distance, time and every layout feature), so
+    that the episodes can be split by two features at once afterwards without running them again."""
     out = _rates(results)
     if bins:
         out["by_feature"] = {name: feature_bins(results, name, count) for name, count in bins.items()}
+        out["episode_rows"] = [{"seed": r.seed, "termination": r.termination, "success": r.success,
+                                "final_goal_dist_m": r.final_goal_dist_m, "time_s": r.time_s,
+                                "collided": list(r.collided), **dict(r.features)} for r in results]
     return out
 
 
