@@ -28,17 +28,10 @@ from pathlib import Path
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from runio import compose  # noqa: E402
-
-from wbc.agent.learner import PPOLearner, Sizes  # noqa: E402
-from wbc.agent.ppo import make_optimizer  # noqa: E402
-from wbc.envs.batched import make_batched_env  # noqa: E402
-from wbc.runlog import machine_record  # noqa: E402
-from wbc.train import env_cfg  # noqa: E402
-
-PRESETS = {"mlp": ["agent=ppo_fast", "env=gap", "reward=clamp", "budget=compare"],
-           "paper": ["+experiment=table1_floor", "reward=clamp", "hydra.mode=RUN"]}
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+# the presets, and the run config / learner / env constructors, as learner_update.py uses them
+from learner_update import (PRESETS, PPOLearner, Sizes, compose, env_cfg, machine_record,  # noqa: E402
+                            make_batched_env, make_optimizer)
 
 
 class PlainPPO:
