@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from wbc.evaluation import bin_edges, bin_index  # the bins `by_feature` uses
+
 
 def episode_rows(path: Path, policy: str, tolerance: str) -> list[dict]:
     data = json.loads(path.read_text())
@@ -31,19 +33,9 @@ def episode_rows(path: Path, policy: str, tolerance: str) -> list[dict]:
     return summary["episode_rows"]
 
 
-def edges(values: np.ndarray, count: int) -> np.ndarray:
-    lo, hi = float(values.min()), float(values.max())
-    return np.linspace(lo, hi, (count if hi > lo else 1) + 1)
-
-
-def which(values: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """The bin of each value (the last bin closed), as `wbc.evaluation.feature_bins` assigns them."""
-    return np.minimum(np.searchsorted(e, values, side="right") - 1, len(e) - 2)
-
-
 def table(rows: list[dict], row_feature: str, col_feature: str, row_edges: np.ndarray, col_edges: np.ndarray) -> str:
-    r = which(np.array([e[row_feature] for e in rows]), row_edges)
-    c = which(np.array([e[col_feature] for e in rows]), col_edges)
+    r = bin_index(np.array([e[row_feature] for e in rows]), row_edges)
+    c = bin_index(np.array([e[col_feature] for e in rows]), col_edges)
     ok = np.array([bool(e["success"]) for e in rows])
 
     def cell(mask: np.ndarray) -> str:
@@ -79,8 +71,8 @@ def main(argv: list[str] | None = None) -> str:
         if name not in every[0]:
             raise SystemExit(f"error: the episodes record no {name} (they record: "
                              f"{', '.join(k for k in every[0] if k.endswith('_m'))})")
-    re_ = edges(np.array([e[args.rows] for e in every]), args.bins)
-    ce = edges(np.array([e[args.cols] for e in every]), args.bins)
+    re_ = bin_edges(np.array([e[args.rows] for e in every]), args.bins)
+    ce = bin_edges(np.array([e[args.cols] for e in every]), args.bins)
     parts = [f"# Success by {args.rows} and {args.cols} ({args.policy}, {args.tolerance} m): "
              f"`python experiments/crosstab.py {' '.join(map(str, args.evals))} --rows {args.rows} --cols {args.cols} "
              f"--bins {args.bins} --policy {args.policy} --tolerance {args.tolerance}`", ""]

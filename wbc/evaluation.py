@@ -239,12 +239,21 @@ def feature_bins(results: list[EpisodeResult], name: str, count: int) -> list[di
     """`count` equal-width bins over the observed range of layout feature `name` (the last bin closed; one bin if
     every episode has the same value), each with its range and `summarise`'s rates."""
     values = np.array([dict(r.features)[name] for r in results])
-    lo, hi = float(values.min()), float(values.max())
-    count = count if hi > lo else 1
-    edges = np.linspace(lo, hi, count + 1)
-    which = np.minimum(np.searchsorted(edges, values, side="right") - 1, count - 1)
+    edges = bin_edges(values, count)
+    which = bin_index(values, edges)
     return [{"range": [float(edges[b]), float(edges[b + 1])],
-             **_rates([r for r, w in zip(results, which) if w == b])} for b in range(count)]
+             **_rates([r for r, w in zip(results, which) if w == b])} for b in range(len(edges) - 1)]
+
+
+def bin_edges(values: np.ndarray, count: int) -> np.ndarray:
+    """`count` equal-width bins' edges over the observed range of `values` (one bin if they are all equal)."""
+    lo, hi = float(values.min()), float(values.max())
+    return np.linspace(lo, hi, (count if hi > lo else 1) + 1)
+
+
+def bin_index(values: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """The bin of each value under `edges` (the last bin closed)."""
+    return np.minimum(np.searchsorted(edges, values, side="right") - 1, len(edges) - 2)
 
 
 def _rates(results: list[EpisodeResult]) -> dict[str, Any]:
