@@ -4,6 +4,7 @@ the layouts. Answers "does it fail at the goal (the paper's failures, 0.11 m awa
 
     python experiments/failure_paths.py --run <run_dir> [--tolerance 0.07] [--episodes 100] [--seed 100000]
                                         [--policy sampled|greedy] [--out <stem>]
+                                        [--eval-env gap_test] [--scene goal_depth_m=[0.55,0.62] ...]
 
 The episodes are the evaluation's: `wbc.evaluation.rollouts` on one worker at the evaluation's seeds draws the same
 layouts and the same sampled actions as `wbc.evaluate workers=1` (the script checks its success count against the
@@ -25,9 +26,11 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import yaml
 from omegaconf import OmegaConf
 
 import wbc  # noqa: F401  (registers the ids)
+from wbc.confio import load_option
 from wbc.evaluation import eval_env_cfg, rollouts
 from wbc.runlog import checkpoint_file
 
@@ -107,6 +110,17 @@ def plot(episodes: list, rows: list[dict], kin, path: Path, tol: float) -> None:
     plt.close(fig)
 
 
+def scene_overrides(items: list[str]) -> dict:
+    """`FIELD=VALUE` strings -> {field: value}, each value read as YAML (`goal_depth_m=[0.55,0.62]` -> a list)."""
+    out = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip():
+            raise ValueError(f"--scene {item}: expected FIELD=VALUE")
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--run", type=Path, required=True, help="a training run directory")
@@ -118,8 +132,17 @@ def main() -> None:
     ap.add_argument("--tail-s", type=float, default=20.0, help="the episode's last seconds for `stalled`")
     ap.add_argument("--stall-m", type=float, default=0.25, help="base displacement below which it `stalled`")
     ap.add_argument("--near-m", type=float, default=0.3, help="end-effector distance to the goal for `near the goal`")
-    ap.add_argument("--out", type=Path, default=None, help="output stem (default <run>/failure_paths-<tol>)")
+    ap.add_argument("--out", type=Path, default=None, help="output stem (default <run>/failure_paths-[<eval env>-]<tol>)")
+    ap.add_argument("--eval-env", default=None, help="env option to run in (gap_test, ...; default: the run's)")
+    ap.add_argument("--scene", nargs="+", default=[], metavar="FIELD=VALUE",
+                    help="scene generator fields replaced (YAML values), e.g. goal_depth_m=[0.55,0.62]; needs --out")
     args = ap.parse_args()
+    try:
+        scene = scene_overrides(args.scene)
+    except ValueError as e:
+        ap.error(str(e))
+    if scene and args.out is None:
+        ap.error("--scene: give --out (the default stem is the unmodified env's)")
     if not (args.run / ".hydra" / "config.yaml").is_file():
         ap.error(f"--run {args.run}: no .hydra/config.yaml (not a training run directory)")
     if args.tolerance <= 0 or args.episodes < 1 or args.tail_s <= 0 or args.stall_m <= 0 or args.near_m <= 0:
@@ -128,19 +151,25 @@ def main() -> None:
     if not checkpoint.is_file():
         ap.error(f"--checkpoint {args.checkpoint}: {checkpoint} does not exist")
     cfg = OmegaConf.to_container(OmegaConf.load(args.run / ".hydra" / "config.yaml"), resolve=True)
-    env_cfg = eval_env_cfg(cfg["env"], cfg["reward"])
-    probe = gym.make(cfg["env"]["id"], disable_env_checker=True, cfg=env_cfg).unwrapped
+    try:
+        env = cfg["env"] if args.eval_env is None else load_option("env", args.eval_env)
+        if scene:
+            env = {**env, "scene": {**(env.get("scene") or {}), **scene}}
+        env_cfg = eval_env_cfg(env, cfg["reward"])
+    except (ValueError, KeyError) as e:
+        ap.error(str(e))
+    probe = gym.make(env["id"], disable_env_checker=True, cfg=env_cfg).unwrapped
     kin, decision_s = probe.robot.kin, env_cfg.robot.dt_s * env_cfg.action_repeat
     probe.close()
     seeds = list(range(args.seed, args.seed + args.episodes))
-    eps = rollouts(cfg["env"]["id"], env_cfg, args.tolerance, seeds, args.policy, str(checkpoint), workers=1,
+    eps = rollouts(env["id"], env_cfg, args.tolerance, seeds, args.policy, str(checkpoint), workers=1,
                    record_states=True)
     rows = [episode_record(e, kin, args.tolerance, decision_s, args.tail_s, args.stall_m, args.near_m) for e in eps]
     out = {"run": str(args.run), "checkpoint": str(checkpoint), "policy": args.policy, "tolerance_m": args.tolerance,
            "seed": args.seed, "tail_s": args.tail_s, "stall_m": args.stall_m, "near_m": args.near_m, "summary": summary(rows),
-           "episodes": rows}
-    ev = args.run / f"eval-{cfg['env']['name']}.json"
-    if ev.is_file() and checkpoint.name == "latest.pt":
+           "env": env["name"], "scene_overrides": scene, "episodes": rows}
+    ev = args.run / f"eval-{env['name']}.json"
+    if ev.is_file() and checkpoint.name == "latest.pt" and not scene:
         e = json.loads(ev.read_text())
         cell = e.get("results", {}).get(args.policy, {}).get(f"{args.tolerance:g}")
         if cell is not None and e.get("seed") == args.seed and e.get("episodes") == args.episodes:
@@ -148,7 +177,8 @@ def main() -> None:
             if cell["successes"] != out["summary"]["successes"]:
                 print(f"warning: {out['summary']['successes']} successes here, {cell['successes']} in {ev} "
                       "(another checkpoint or code version)")
-    stem = args.out or args.run / f"failure_paths-{args.tolerance:g}"
+    where = "" if args.eval_env is None else f"{env['name']}-"
+    stem = args.out or args.run / f"failure_paths-{where}{args.tolerance:g}"
     stem.parent.mkdir(parents=True, exist_ok=True)
     Path(f"{stem}.json").write_text(json.dumps(out, indent=1) + "\n")
     plot(eps, rows, kin, Path(f"{stem}.png"), args.tolerance)

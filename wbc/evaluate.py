@@ -6,7 +6,8 @@ Panda link) and per obstacle kind touched, the mean final EE-goal distance of un
 episodes, the mean episode time and return; with `bins=[<feature>, ...]` also `by_feature`: the same per
 equal-width bin (`bin_count`) of each layout feature the env's scenes record (Gap-env: tunnel_width_m,
 tunnel_length_m, goal_depth_m, goal_lateral_m), and `episode_rows`: each episode's seed, ending, final distance, time,
-contacts and layout features, for splits by several features at once.
+contacts and layout features, for splits by several features at once. `+scene.<field>=<value>` replaces a field of
+the evaluation env's scene generator (one factor of the layouts at a time; recorded as `scene_overrides`).
 """
 
 from __future__ import annotations
@@ -76,6 +77,11 @@ def main(cfg: DictConfig) -> dict:
         run = None
     from wbc.evaluation import eval_env_cfg, write_eval
 
+    scene = OmegaConf.to_container(cfg.scene) if cfg.get("scene") else {}
+    if scene:  # one factor of the layouts changed: its results must not take the unmodified env's file
+        if cfg.out is None:
+            _fail(f"scene={scene}: give out=<path> (the default eval file holds the unmodified env's results)")
+        env_cfg = {**env_cfg, "scene": {**(env_cfg.get("scene") or {}), **scene}}
     try:
         sims = eval_env_cfg(env_cfg, reward_cfg)  # the sims' typed config, checked before any episode runs
     except (ValueError, KeyError) as e:
@@ -103,7 +109,8 @@ def main(cfg: DictConfig) -> dict:
         _fail(problem)
     payload = write_eval(out, policy=cfg.policy, env_cfg=env_cfg, reward_cfg=reward_cfg, tolerances=tolerances,
                          episodes=cfg.episodes, seed=cfg.seed, workers=cfg.workers, checkpoint=checkpoint, meta=meta,
-                         video=cfg.video, video_episodes=cfg.video_episodes, bins=bins)
+                         video=cfg.video, video_episodes=cfg.video_episodes, bins=bins,
+                         extra={"scene_overrides": scene} if scene else None)
     for mode, per_tol in payload["results"].items():
         line = ", ".join(f"{tol}: {s['success_rate']:.2f}" for tol, s in per_tol.items())
         print(f"{mode:9s} success {line}")

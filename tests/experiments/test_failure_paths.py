@@ -58,3 +58,10 @@ def test_summary_groups_the_failures_by_ending():
     assert s["episodes"] == 4 and s["successes"] == 1 and s["unsuccessful"] == 3
     assert s["timeout"]["classes"] == {"near the goal": 1, "stalled": 1}
     assert s["timeout"]["median_final_dist_m"] == pytest.approx(1.55) and s["collision"]["episodes"] == 1
+
+
+def test_scene_overrides_read_values_as_yaml():
+    assert failure_paths.scene_overrides(["goal_depth_m=[0.55,0.62]", "tunnel_length_m=[1.0, 1.0]"]) == {
+        "goal_depth_m": [0.55, 0.62], "tunnel_length_m": [1.0, 1.0]}
+    with pytest.raises(ValueError, match="FIELD=VALUE"):
+        failure_paths.scene_overrides(["goal_depth_m"])
