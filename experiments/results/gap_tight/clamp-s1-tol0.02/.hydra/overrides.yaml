@@ -1,0 +1,17 @@
+- reward=clamp
+- env=gap
+- seed=1
+- fork=experiments/results/gap_headline/clamp-s1
+- ~curriculum.terms.take_off
+- adr.after=null
+- adr.tolerance_start_m=0.05
+- adr.tolerance_end_m=0.02
+- adr.steps=5
+- agent.lr=5e-5
+- agent.entropy_coef=5e-4
+- agent.desired_kl=0.003
+- budget.frames=16000000
+- budget.eval_episodes=200
+- progress=false
+- budget.learner_threads=1
+- evaluation.workers=1
