@@ -219,6 +219,22 @@ def test_fork_continues_another_runs_checkpoint_with_a_new_adr(tmp_path):
     assert int(rows(dst)[-1]["frames"]) == 3072
 
 
+def test_fork_may_change_the_scene_ranges_a_resume_may_not(tmp_path):
+    """A fork fine-tunes on other layouts of the same env id (Gap-env-train's tunnel -> randomised tunnels); a resume
+    keeps the layouts it trained on (the scene override is ignored, and said so)."""
+    src, dst = tmp_path / "one-tunnel", tmp_path / "wider"
+    run(src, "agent=ppo_fast", "adr=fixed", "budget.frames=1024", "logger=csv")
+    run(dst, "agent=ppo_fast", "adr=fixed", "+env.scene.tunnel_width_m=[0.36,0.42]", f"fork={src}",
+        "budget.frames=2048", "logger=csv")
+    d = torch.load(dst / "checkpoints" / "latest.pt", weights_only=True)
+    assert d["frames"] == 2048 and d["config"]["env"]["scene"]["tunnel_width_m"] == [0.36, 0.42]
+    assert "fork: the source trained with env.scene={}" in (dst / "train.log").read_text()
+    p = subprocess.run([sys.executable, "-m", "wbc.run", f"resume={src}", "budget.frames=2048", "progress=false",
+                        "+env.scene.tunnel_width_m=[0.36,0.42]"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0 and "ignored overrides: +env.scene.tunnel_width_m=[0.36,0.42]" in p.stderr
+    assert torch.load(src / "checkpoints" / "latest.pt", weights_only=True)["config"]["env"]["scene"] == {}
+
+
 def test_start_curriculum_run_records_its_library_and_logs_the_fraction(tmp_path):
     d = tmp_path / "run"
     run(d, "agent=ppo_fast", "start=reverse", "start.episodes=2", "start.step=0.5", "budget.frames=1024",

@@ -67,10 +67,11 @@ def checkpoint_file(run_dir: Path, name: str) -> Path:
     return Path(run_dir) / "checkpoints" / f"{name.removesuffix('.pt')}.pt"
 
 
-def load_checkpoint(path: Path, expect: Mapping[str, Any] | None = None) -> dict:
+def load_checkpoint(path: Path, expect: Mapping[str, Any] | None = None, may_differ: tuple[str, ...] = ()) -> dict:
     """The one loader for resume, evaluation and the after-training evaluation. Any unreadable, empty, truncated,
     unsafe (refused by `weights_only`), wrong-version or foreign checkpoint raises a one-line CheckpointError.
-    `expect`: the run's config; the checkpoint's env, reward and network must match it."""
+    `expect`: the run's config; the checkpoint's env, reward and network must match it, except the `identity` keys
+    in `may_differ` (a fork's `FORK_MAY_CHANGE`)."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {path}: no such file")
@@ -96,12 +97,17 @@ def load_checkpoint(path: Path, expect: Mapping[str, Any] | None = None) -> dict
                               f"{CHECKPOINT_VERSION}")
     if expect is not None:
         theirs, ours = identity(state["config"]), identity(expect)
-        diff = [k for k in ours if theirs.get(k) != ours[k]]
+        diff = [k for k in ours if k not in may_differ and theirs.get(k) != ours[k]]
         if diff:
             k = diff[0]
             raise ForeignCheckpointError(f"checkpoint {path}: trained with {k}={theirs.get(k)!r}, but this run has "
                                   f"{k}={ours[k]!r}: a checkpoint from another run?")
     return state
+
+
+# what a fork may change against its source: the scene generator's ranges (the same env id, so the same observations
+# and actions), e.g. fine-tuning a policy of Gap-env-train's one tunnel on randomised tunnels
+FORK_MAY_CHANGE = ("env.scene",)
 
 
 def identity(cfg: Mapping[str, Any]) -> dict[str, Any]:

@@ -32,8 +32,8 @@ from wbc.envs.batched import make_batched_env, make_worker_env
 from wbc.envs.config import WBCEnvCfg
 from wbc.envs.prefetch import PrefetchCollector
 from wbc.envs.wbc_env import TERMINATIONS
-from wbc.runlog import (CHECKPOINT_VERSION, CheckpointError, ForeignCheckpointError, RunLock, RunLog,
-                        load_checkpoint, load_sim_state, machine_record, newest_valid_checkpoint)
+from wbc.runlog import (CHECKPOINT_VERSION, FORK_MAY_CHANGE, CheckpointError, ForeignCheckpointError, RunLock, RunLog,
+                        identity, load_checkpoint, load_sim_state, machine_record, newest_valid_checkpoint)
 
 log = logging.getLogger("wbc.train")
 # one line per PPO iteration: always in train.log; on the console only without the progress bar, which it would break
@@ -413,7 +413,11 @@ def _restore(cfg: dict, run_dir: Path, learner: PPOLearner, curricula: Curricula
         # a new run that starts where another one stands (same env, reward and network), with this run's ADR,
         # budget and the rest of its config: e.g. switch the tolerance ADR on once a fixed-tolerance run has learned
         source = fork_checkpoint(cfg["fork"])
-        state = load_checkpoint(source, expect=cfg)
+        state = load_checkpoint(source, expect=cfg, may_differ=FORK_MAY_CHANGE)
+        theirs = identity(state["config"])["env.scene"]
+        if theirs != identity(cfg)["env.scene"]:
+            log.info("fork: the source trained with env.scene=%s, this run has env.scene=%s", theirs,
+                     identity(cfg)["env.scene"])
         # the curves start at frame 0, with the source's part (and its machines)
         for name in ("metrics.csv", "episodes.csv", "segments.csv"):
             if (source.parent.parent / name).is_file():
