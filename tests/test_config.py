@@ -136,6 +136,16 @@ def test_cli_help_and_cfg_job():
     assert p.returncode == 0 and "joint_limit: -20.0" in p.stdout
 
 
+def test_gap_mix_is_gap_random_with_a_share_of_train_layouts():
+    from wbc.envs.config import WBCEnvCfg
+
+    cfg = OmegaConf.to_container(make(["env=gap_mix"]), resolve=True)
+    rnd = OmegaConf.to_container(make(["env=gap_random"]), resolve=True)
+    assert cfg["evaluation"]["envs"] == ["gap", "gap_test"] and cfg["adr"]["after"] == "take_off"
+    assert cfg["env"]["scene"] == {**rnd["env"]["scene"], "train_layout_prob": 0.5}
+    assert WBCEnvCfg.from_config(cfg["env"], cfg["reward"]).scene_params.train_layout_prob == 0.5
+
+
 def test_randomised_tunnels_draw_layouts_around_both_gap_envs():
     """env=gap_random (issue 24, beyond the paper): its ranges contain Gap-env-train's tunnel and goal and
     Gap-env-test's ranges, its layouts spread over them, and its runs are evaluated on Table II's two cells."""

@@ -107,3 +107,26 @@ def _insertion_exists(width, q1_step=0.02, x_step=0.01):
 def test_min_tunnel_width_is_what_the_arm_needs():
     assert _insertion_exists(scenes.MIN_TUNNEL_WIDTH_M, 0.01, 0.005)
     assert not _insertion_exists(0.20)
+
+
+def test_gap_mixture_keeps_a_share_of_train_layouts():
+    """train_layout_prob: that share of layouts is Gap-env-train's (tunnel 0.35 x 1.0 m, goal 0.665-0.755 m deep,
+    0.0425 m off the centre line), the rest drawn from the ranges; at 0 the draws are the ranges' own, number for
+    number (no extra random number), and a value outside [0, 1] is refused by name."""
+    import dataclasses
+
+    ranges = GapParams(**scenes.GAP_TEST)
+    mix = dataclasses.replace(ranges, train_layout_prob=0.5)
+    feats = [dict(scenes.gap(np.random.default_rng(seed), mix).features) for seed in range(200)]
+    train = [f for f in feats if abs(f["tunnel_width_m"] - 0.35) < 1e-12 and abs(f["tunnel_length_m"] - 1.0) < 1e-12]
+    assert 70 <= len(train) <= 130
+    assert all(0.665 - 1e-9 <= f["goal_depth_m"] <= 0.755 + 1e-9 and abs(f["goal_lateral_m"] - 0.0425) < 1e-9
+               for f in train)
+    others = [f for f in feats if f not in train]
+    assert min(f["goal_depth_m"] for f in others) < 0.6 and min(f["tunnel_width_m"] for f in others) < 0.33
+    for seed in range(5):
+        a = scenes.gap(np.random.default_rng(seed), ranges)
+        b = scenes.gap(np.random.default_rng(seed), dataclasses.replace(ranges, train_layout_prob=0.0))
+        assert a == b
+    with pytest.raises(ValueError, match="train_layout_prob"):
+        GapParams(train_layout_prob=1.5)

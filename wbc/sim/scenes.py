@@ -300,8 +300,13 @@ class GapParams:
     q1_noise_rad: float = math.radians(5.0)
     q4_range_rad: tuple[float, float] = (-2.7, -0.0698)
     grid_bounds_m: tuple[float, float, float, float] = (3.0, 7.5, -0.5, 4.0)  # SPEC §9 item 13
+    # share of layouts that are Gap-env-train's tunnel and goal rule instead of draws from the ranges above (a mixture,
+    # beyond the paper: randomised tunnels that keep the training layout in the draw); 0 draws no extra number
+    train_layout_prob: float = 0.0
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.train_layout_prob <= 1.0:
+            raise ValueError(f"gap.train_layout_prob: {self.train_layout_prob} is not a probability in [0, 1]")
         for name in ("tunnel_width_m", "tunnel_length_m", "goal_lateral_m", "goal_train_depth_m", "q4_range_rad"):
             _check_range(f"gap.{name}", getattr(self, name))
         if self.goal_depth_m is not None:
@@ -329,7 +334,10 @@ def gap(rng: np.random.Generator, p: GapParams) -> Scene:
 
     The test variant draws width, length and goal placement; goals deeper than the arm can reach from the tunnel
     mouth are rejected and redrawn (a bounded loop: the parameter check guarantees an admissible depth exists).
+    With `train_layout_prob` > 0, that share of layouts is Gap-env-train's (its tunnel, lateral offset and goal rule).
     """
+    if p.train_layout_prob > 0.0 and rng.random() < p.train_layout_prob:
+        p = _gap_train_layout(p)
     w = _u(rng, p.tunnel_width_m)
     ln = _u(rng, p.tunnel_length_m)
     xc, y0 = p.tunnel_center_x_m, p.tunnel_y0_m
@@ -357,6 +365,14 @@ def gap(rng: np.random.Generator, p: GapParams) -> Scene:
     features = (("tunnel_width_m", w), ("tunnel_length_m", ln), ("goal_depth_m", mouth - y),
                 ("goal_lateral_m", goal[0] - xc))
     return Scene(tuple(boxes), goal, p.grid_bounds_m, spawn, features=tuple((k, float(v)) for k, v in features))
+
+
+def _gap_train_layout(p: GapParams) -> GapParams:
+    """`p` with Gap-env-train's tunnel, lateral offset and goal rule (its noises, spawn and grid kept)."""
+    t = GapParams()
+    return dataclasses.replace(p, tunnel_width_m=t.tunnel_width_m, tunnel_length_m=t.tunnel_length_m,
+                               goal_depth_m=None, goal_lateral_m=t.goal_lateral_m,
+                               goal_train_depth_m=t.goal_train_depth_m, train_layout_prob=0.0)
 
 
 GAP_FEATURES = ("tunnel_width_m", "tunnel_length_m", "goal_depth_m", "goal_lateral_m")
