@@ -31,7 +31,7 @@ from omegaconf import OmegaConf
 
 import wbc  # noqa: F401  (registers the ids)
 from wbc.confio import load_option
-from wbc.evaluation import eval_env_cfg, rollouts
+from wbc.evaluation import eval_env_cfg, rollouts, with_scene
 from wbc.runlog import checkpoint_file
 
 
@@ -153,8 +153,7 @@ def main() -> None:
     cfg = OmegaConf.to_container(OmegaConf.load(args.run / ".hydra" / "config.yaml"), resolve=True)
     try:
         env = cfg["env"] if args.eval_env is None else load_option("env", args.eval_env)
-        if scene:
-            env = {**env, "scene": {**(env.get("scene") or {}), **scene}}
+        env = with_scene(env, scene)
         env_cfg = eval_env_cfg(env, cfg["reward"])
     except (ValueError, KeyError) as e:
         ap.error(str(e))

@@ -75,13 +75,13 @@ def main(cfg: DictConfig) -> dict:
         reward = cfg.get("reward")
         reward_cfg = OmegaConf.to_container(reward) if reward is not None else load_option("reward", "clamp")
         run = None
-    from wbc.evaluation import eval_env_cfg, write_eval
+    from wbc.evaluation import eval_env_cfg, with_scene, write_eval
 
     scene = OmegaConf.to_container(cfg.scene) if cfg.get("scene") else {}
     if scene:  # one factor of the layouts changed: its results must not take the unmodified env's file
         if cfg.out is None:
             _fail(f"scene={scene}: give out=<path> (the default eval file holds the unmodified env's results)")
-        env_cfg = {**env_cfg, "scene": {**(env_cfg.get("scene") or {}), **scene}}
+        env_cfg = with_scene(env_cfg, scene)
     try:
         sims = eval_env_cfg(env_cfg, reward_cfg)  # the sims' typed config, checked before any episode runs
     except (ValueError, KeyError) as e:

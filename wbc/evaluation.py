@@ -325,6 +325,11 @@ def evaluate(env_id: str, env_cfg: WBCEnvCfg | dict, tolerances: list[float], ep
                      for tol in map(float, tolerances)} for policy in policies}
 
 
+def with_scene(env_cfg: dict, scene: dict) -> dict:
+    """The env option `env_cfg` with the scene generator's fields in `scene` replaced (one layout factor changed)."""
+    return {**env_cfg, "scene": {**(env_cfg.get("scene") or {}), **scene}} if scene else env_cfg
+
+
 def eval_env_cfg(env_cfg: dict, reward_cfg: dict) -> WBCEnvCfg:
     """The sims' config for evaluation: as in training, but no continuous mode (fresh episodes, SPEC §9 item 11);
     the tolerance is set per job."""
