@@ -1,0 +1,5 @@
+- resume=experiments/results/table1_learn/baseline-s2
+- budget.frames=12288000
+- progress=false
+- budget.learner_threads=1
+- evaluation.workers=1
