@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from runio import frame_windows, read_rows
+from runio import frame_windows, read_rows, stored_csv
 
 ROOT = Path("outputs/compare_sb3_gap")
 SB3_CHECKPOINT_FRAMES = 100_000  # SB3 model + normalisation statistics saved this often (resume point)
@@ -246,7 +246,7 @@ def report(root: Path, out: Path, env: str, frames_budget: int, window: int) -> 
     for learner in ("wbc", "sb3"):
         entries = []
         for run_dir in sorted(root.glob(f"{learner}-s*")):
-            if not (run_dir / "episodes.csv").is_file():
+            if stored_csv(run_dir / "episodes.csv") is None:
                 continue
             curve = windows(read_episodes(run_dir), window, frames_budget)
             entries.append({"seed": int(run_dir.name.split("-s")[-1]), **curve,

@@ -23,7 +23,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import yaml  # noqa: E402
-from runio import frame_windows, read_rows, reward_label  # noqa: E402
+from runio import frame_windows, read_rows, reward_label, stored_csv  # noqa: E402
 
 from wbc.paper import PAPER, PAPER_FIG6  # noqa: E402
 
@@ -84,7 +84,7 @@ def fig6(runs: list[Path], out: Path, name: str, paper_marks: bool = False) -> l
     fig, ax = plt.subplots(figsize=(6, 4))
     for run in runs:
         reward, seed = _label(run)
-        if (run / "episodes.csv").is_file():
+        if stored_csv(run / "episodes.csv"):
             rows = read_rows(run / "episodes.csv")
             x = [float(r["frame"]) for r in rows]
             y = running_mean([float(r["return"]) for r in rows])

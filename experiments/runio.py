@@ -2,7 +2,7 @@
 frame at which a training success rate first reaches a level, and the run config that `python -m wbc.run
 <overrides>` would compose (checked as `wbc.run` checks it), for scripts that train or time in their own process.
 
-    rows = read_rows(run / "episodes.csv")                 # [] if the file is missing
+    rows = read_rows(run / "episodes.csv")                 # [] if missing; reads episodes.csv.gz if only that exists
     for lo, hi, part in frame_windows(rows, 250_000):      # episodes with lo < frame <= hi
         ...
 """
@@ -10,18 +10,22 @@ frame at which a training success rate first reaches a level, and the run config
 from __future__ import annotations
 
 import csv
+import gzip
 from pathlib import Path
 from typing import Iterator
+
+from wbc.runlog import stored_csv
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
 def read_rows(path: Path) -> list[dict]:
-    """The rows of a CSV file as dicts of strings; [] when the file does not exist."""
-    path = Path(path)
-    if not path.is_file():
+    """The rows of a CSV file (or of its `.gz` copy, `wbc.runlog.stored_csv`) as dicts of strings; [] when neither
+    exists."""
+    where = stored_csv(path)
+    if where is None:
         return []
-    with open(path, newline="") as f:
+    with (gzip.open(where, "rt", newline="") if where.suffix == ".gz" else open(where, newline="")) as f:
         return list(csv.DictReader(f))
 
 

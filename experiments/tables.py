@@ -69,7 +69,7 @@ from pathlib import Path
 
 import yaml
 from omegaconf import OmegaConf
-from runio import frame_windows, frames_to, read_rows, reward_label
+from runio import frame_windows, frames_to, read_rows, reward_label, stored_csv
 
 from wbc.paper import PAPER, PAPER_BUDGET
 from wbc.runlog import iteration_seconds, paused_seconds
@@ -423,7 +423,7 @@ def _aggregate_columns(a: dict[str, float] | None) -> dict:
 
 def _runs_with(sweep: Path, name: str) -> Iterator[tuple[Path, list[dict], list[dict]]]:
     """Each run directory under `sweep` (sorted) that has `name` and metrics.csv: (dir, name's rows, metrics rows)."""
-    for d in sorted(p for p in sweep.iterdir() if (p / name).is_file() and (p / "metrics.csv").is_file()):
+    for d in sorted(p for p in sweep.iterdir() if stored_csv(p / name) and stored_csv(p / "metrics.csv")):
         yield d, read_rows(d / name), read_rows(d / "metrics.csv")
 
 
@@ -599,7 +599,7 @@ def frames_to_table(dirs: list[Path], levels: tuple[float, ...], tolerance: floa
     """Markdown and rows of `frames_to` (module docstring): one row per run under `dirs`, in the given order."""
     rows = []
     for sweep in dirs:
-        for d in sorted(p for p in sweep.iterdir() if (p / "episodes.csv").is_file()):
+        for d in sorted(p for p in sweep.iterdir() if stored_csv(p / "episodes.csv")):
             eps, its = read_rows(d / "episodes.csv"), [r for r in read_rows(d / "metrics.csv") if r.get("frames")]
             if not its:
                 continue

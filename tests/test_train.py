@@ -1,6 +1,7 @@
 """End-to-end smoke runs through the real CLI (`python -m wbc.run`)."""
 
 import csv
+import gzip
 import os
 import signal
 import subprocess
@@ -196,11 +197,15 @@ def test_fork_continues_another_runs_checkpoint_with_a_new_adr(tmp_path):
     budget from the new config; the curves start at frame 0 with the source's rows."""
     src, dst = tmp_path / "fixed", tmp_path / "adr"
     run(src, "agent=ppo_fast", "adr=fixed", "budget.frames=1024", "logger=csv")
+    a = rows(src)
+    with gzip.open(src / "metrics.csv.gz", "wb") as f:  # the source committed compressed, as large CSVs are
+        f.write((src / "metrics.csv").read_bytes())
+    (src / "metrics.csv").unlink()
     run(dst, "agent=ppo_fast", "adr=tolerance", "adr.tolerance_start_m=5.0", "adr.tolerance_end_m=1.0",
         "adr.steps=4", f"fork={src}", "budget.frames=2048", "logger=csv")
-    a, b = rows(src), rows(dst)
+    b = rows(dst)
     assert [int(x["iteration"]) for x in b] == [1, 2, 3, 4] and int(b[-1]["frames"]) == 2048
-    assert b[:2] == a  # the source's part of the curve, copied
+    assert b[:2] == a  # the source's part of the curve, copied (uncompressed)
     with open(dst / "segments.csv", newline="") as f:  # the source's stretch, then the fork's
         assert [(int(s["iteration"]), s["kind"]) for s in csv.DictReader(f)] == [(0, "start"), (2, "fork")]
     assert float(b[2]["adr/tolerance"]) == 5.0  # the new run's ADR starts at its own start
@@ -214,9 +219,14 @@ def test_fork_continues_another_runs_checkpoint_with_a_new_adr(tmp_path):
     assert bad.returncode == 2 and "fork=" in bad.stderr
     # a forked run resumes from its own checkpoint, also where the fork's source is gone (a committed run)
     src.rename(tmp_path / "gone")
+    with gzip.open(dst / "metrics.csv.gz", "wb") as f:  # its curve committed compressed too
+        f.write((dst / "metrics.csv").read_bytes())
+    (dst / "metrics.csv").unlink()
     subprocess.run([sys.executable, "-m", "wbc.run", f"resume={dst}", "budget.frames=3072"], capture_output=True,
                    text=True, timeout=300, check=True)
-    assert int(rows(dst)[-1]["frames"]) == 3072
+    # the resume unpacked the curve and appended to it: one plain file holds every iteration
+    assert not (dst / "metrics.csv.gz").exists()
+    assert rows(dst)[:4] == b and int(rows(dst)[-1]["frames"]) == 3072
 
 
 def test_fork_may_change_the_scene_ranges_a_resume_may_not(tmp_path):

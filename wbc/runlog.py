@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import gzip
 import math
 import os
 import pickle
@@ -189,6 +190,30 @@ def machine_record() -> dict[str, Any]:
             "python": platform.python_version(), "code": code_version()}
 
 
+def stored_csv(path: Path) -> Path | None:
+    """Where a run's CSV lies: `path`, else its gzip copy `path.gz` (a committed result over a few MB is stored
+    compressed: `gzip -9 episodes.csv`), else None."""
+    path = Path(path)
+    if path.is_file():
+        return path
+    packed = path.with_name(path.name + ".gz")
+    return packed if packed.is_file() else None
+
+
+def copy_csv(source: Path, dest: Path) -> bool:
+    """Copy a run's CSV (plain or its `.gz` copy, see `stored_csv`) to `dest`, uncompressed, through a temporary
+    file; False when there is none."""
+    where = stored_csv(source)
+    if where is None:
+        return False
+    tmp = dest.with_name(dest.name + ".tmp")
+    with (gzip.open(where, "rb") if where.suffix == ".gz" else open(where, "rb")) as src, open(tmp, "wb") as out:
+        while chunk := src.read(1 << 20):
+            out.write(chunk)
+    os.replace(tmp, dest)
+    return True
+
+
 class MetricsCSV:
     """A CSV written row by row. The header is fixed by the first row; resuming keeps the rows whose `key` column is
     at most the checkpoint's value (later rows belong to work the checkpoint does not hold) and appends after them.
@@ -201,6 +226,10 @@ class MetricsCSV:
         self.path = path
         self.fields: list[str] | None = None
         self.notes: list[str] = []
+        if resume_iteration is not None and not path.exists() and stored_csv(path):
+            # a committed run stored compressed: its rows come back as the plain file the resume appends to
+            copy_csv(path, path)
+            path.with_name(path.name + ".gz").unlink()
         if resume_iteration is not None and not path.exists() and resume_iteration > 0:
             self.notes.append(f"{path.name} is missing: its rows up to {key} {resume_iteration} are lost; the "
                               f"resumed rows start a new file")

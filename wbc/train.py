@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import shutil
 import signal
 import sys
 import threading
@@ -33,7 +32,7 @@ from wbc.envs.config import WBCEnvCfg
 from wbc.envs.prefetch import PrefetchCollector
 from wbc.envs.wbc_env import TERMINATIONS
 from wbc.runlog import (CHECKPOINT_VERSION, FORK_MAY_CHANGE, CheckpointError, ForeignCheckpointError, RunLock, RunLog,
-                        identity, load_checkpoint, load_sim_state, machine_record, newest_valid_checkpoint)
+                        copy_csv, identity, load_checkpoint, load_sim_state, machine_record, newest_valid_checkpoint)
 
 log = logging.getLogger("wbc.train")
 # one line per PPO iteration: always in train.log; on the console only without the progress bar, which it would break
@@ -420,8 +419,7 @@ def _restore(cfg: dict, run_dir: Path, learner: PPOLearner, curricula: Curricula
                      identity(cfg)["env.scene"])
         # the curves start at frame 0, with the source's part (and its machines)
         for name in ("metrics.csv", "episodes.csv", "segments.csv"):
-            if (source.parent.parent / name).is_file():
-                shutil.copyfile(source.parent.parent / name, run_dir / name)
+            copy_csv(source.parent.parent / name, run_dir / name)
     elif cfg.get("pretrain", {}).get("enabled"):  # a fresh run: imitate the scripted controller
         _pretrain(cfg, run_dir, learner.ac, learner.reward_scaler, stop)
     if state is None:

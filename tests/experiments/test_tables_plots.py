@@ -1,3 +1,4 @@
+import gzip
 import json
 import sys
 from pathlib import Path
@@ -253,6 +254,12 @@ def test_windows_table_counts_episodes_per_window(tmp_path):
     assert "| baseline-s0 | 1,000-2,048 | 1 | 1 | 90 | 6.0 | 1.17 | 0.75 | 0.450 | 1 success |" in md
     md_m, _ = tables.windows_table(tmp_path / "sweep", 3e6)
     assert "per 3M frames" in md_m and "--step 3e6`" in md_m and "| baseline-s0 | 0-0M |" in md_m
+    # a run committed with its episodes compressed (episodes.csv.gz) reads the same
+    packed = tmp_path / "sweep" / "baseline-s0" / "episodes.csv"
+    with gzip.open(packed.with_name("episodes.csv.gz"), "wb") as f:
+        f.write(packed.read_bytes())
+    packed.unlink()
+    assert tables.windows_table(tmp_path / "sweep", 1000) == (md, rows)
 
 
 def test_evals_table_lists_every_cell_with_its_interval_and_endings(tmp_path):
