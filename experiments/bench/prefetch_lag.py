@@ -8,6 +8,11 @@ times do: read them only from a run with nothing else on the machine.
 
     python experiments/bench/prefetch_lag.py [--seeds 0 1] [--config learn_check] [-- overrides...]
     python experiments/bench/prefetch_lag.py --config gap_stage1 --seeds 0 1      # Gap-env stage 1, 3M frames
+    python experiments/bench/prefetch_lag.py --runs DIR [DIR ...] --out F.json     # report on runs already made
+
+`--runs` trains nothing: it reads finished run directories (each run's seed and `budget.prefetch` from its
+`.hydra/config.yaml`, e.g. the ablation's `none-s<seed>` rows beside `budget.prefetch=true` runs of the same
+command), and gives each run's wall time as the sum of its iterations' times (`wbc.runlog.iteration_seconds`).
 """
 
 from __future__ import annotations
@@ -21,9 +26,10 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import yaml  # noqa: E402
 from runio import frames_to, read_rows  # noqa: E402
 
-from wbc.runlog import machine_record  # noqa: E402
+from wbc.runlog import iteration_seconds, machine_record  # noqa: E402
 
 CONFIGS = {
     # `make learn-check`'s configuration (conf/experiment/learn_check.yaml): 409,600 frames
@@ -43,11 +49,26 @@ def run_one(root: Path, config: str, seed: int, prefetch: bool, extra: list[str]
     wall = time.perf_counter() - t
     if p.returncode != 0:
         raise SystemExit(f"error: {' '.join(cmd)} failed:\n{p.stderr[-2000:]}")
+    return summarize(d, seed, prefetch, wall)
+
+
+def summarize(d: Path, seed: int, prefetch: bool, wall: float) -> dict:
     metrics = read_rows(d / "metrics.csv")
     return {"seed": seed, "prefetch": prefetch, "run_dir": str(d), "wall_s": round(wall, 1),
             "frames": int(metrics[-1]["frames"]),
             "train_fps": round(statistics.median(float(r["time/fps"]) for r in metrics[1:]), 1),
             "episodes": read_rows(d / "episodes.csv")}
+
+
+def existing_run(d: Path) -> dict:
+    """A finished run directory as `run_one` reports it: seed and prefetch from its stored config, wall time the
+    sum of its iterations' times."""
+    stored = d / ".hydra" / "config.yaml"
+    if not stored.is_file() or not read_rows(d / "metrics.csv"):
+        raise SystemExit(f"error: --runs {d}: not a run directory with .hydra/config.yaml and metrics.csv")
+    cfg = yaml.safe_load(stored.read_text())
+    wall = sum(iteration_seconds(r) for r in read_rows(d / "metrics.csv"))
+    return summarize(d, int(cfg["seed"]), bool(cfg["budget"].get("prefetch", False)), wall)
 
 
 def main() -> None:
@@ -58,18 +79,25 @@ def main() -> None:
     ap.add_argument("--window", type=int, default=200, help="training episodes per success rate")
     ap.add_argument("--root", type=Path, default=Path("outputs/prefetch_lag"))
     ap.add_argument("--out", type=Path, default=Path("experiments/bench/prefetch_lag.json"))
+    ap.add_argument("--runs", type=Path, nargs="+", default=None,
+                    help="report on these finished run directories instead of training (--config, --seeds, --root "
+                         "and overrides are not used)")
     ap.add_argument("overrides", nargs="*", help="extra config overrides for every run")
     args = ap.parse_args()
+    if args.runs:
+        made = sorted((existing_run(d) for d in args.runs), key=lambda r: (r["seed"], r["prefetch"]))
+        args.config = "runs: " + " ".join(map(str, args.runs))
+    else:
+        made = (run_one(args.root, args.config, seed, prefetch, args.overrides)
+                for seed in args.seeds for prefetch in (False, True))
     runs = []
-    for seed in args.seeds:
-        for prefetch in (False, True):
-            r = run_one(args.root, args.config, seed, prefetch, args.overrides)
-            eps = r.pop("episodes")
-            k = max(1, len(eps) // 10)
-            r["to"] = {f"{lv:g}": frames_to(eps, lv, args.window) for lv in args.levels}
-            r["last_10pct_success"] = round(sum(int(e["success"]) for e in eps[-k:]) / k, 4)
-            runs.append(r)
-            print(json.dumps(r), flush=True)
+    for r in made:
+        eps = r.pop("episodes")
+        k = max(1, len(eps) // 10)
+        r["to"] = {f"{lv:g}": frames_to(eps, lv, args.window) for lv in args.levels}
+        r["last_10pct_success"] = round(sum(int(e["success"]) for e in eps[-k:]) / k, 4)
+        runs.append(r)
+        print(json.dumps(r), flush=True)
     print(f"\n{args.config}: frames to the success over {args.window} episodes (never: -)")
     print("| seed | mode | " + " | ".join(f"to {lv:g}" for lv in args.levels) + " | last 10 % | frames/s | wall s |")
     print("|---|---|" + "---|" * len(args.levels) + "---|---|---|")
