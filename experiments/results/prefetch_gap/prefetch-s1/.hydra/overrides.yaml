@@ -1,0 +1,6 @@
+- +experiment=ablation
+- ablate=none
+- seed=1
+- budget.prefetch=true
+- budget.learner_threads=1
+- progress=false
