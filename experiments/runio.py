@@ -10,11 +10,10 @@ frame at which a training success rate first reaches a level, and the run config
 from __future__ import annotations
 
 import csv
-import gzip
 from pathlib import Path
 from typing import Iterator
 
-from wbc.runlog import stored_csv
+from wbc.runlog import open_stored, stored_csv
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -25,7 +24,7 @@ def read_rows(path: Path) -> list[dict]:
     where = stored_csv(path)
     if where is None:
         return []
-    with (gzip.open(where, "rt", newline="") if where.suffix == ".gz" else open(where, newline="")) as f:
+    with open_stored(where) as f:
         return list(csv.DictReader(f))
 
 

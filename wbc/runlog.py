@@ -9,6 +9,7 @@ import os
 import pickle
 import platform
 import re
+import shutil
 import statistics
 import subprocess
 from pathlib import Path
@@ -200,6 +201,14 @@ def stored_csv(path: Path) -> Path | None:
     return packed if packed.is_file() else None
 
 
+def open_stored(where: Path, binary: bool = False):
+    """Open a file `stored_csv` found for reading, decompressing a `.gz` copy (text mode keeps the CSV's own line
+    ends, as `csv` needs)."""
+    if where.suffix == ".gz":
+        return gzip.open(where, "rb") if binary else gzip.open(where, "rt", newline="")
+    return open(where, "rb") if binary else open(where, newline="")
+
+
 def copy_csv(source: Path, dest: Path) -> bool:
     """Copy a run's CSV (plain or its `.gz` copy, see `stored_csv`) to `dest`, uncompressed, through a temporary
     file; False when there is none."""
@@ -207,9 +216,8 @@ def copy_csv(source: Path, dest: Path) -> bool:
     if where is None:
         return False
     tmp = dest.with_name(dest.name + ".tmp")
-    with (gzip.open(where, "rb") if where.suffix == ".gz" else open(where, "rb")) as src, open(tmp, "wb") as out:
-        while chunk := src.read(1 << 20):
-            out.write(chunk)
+    with open_stored(where, binary=True) as src, open(tmp, "wb") as out:
+        shutil.copyfileobj(src, out)
     os.replace(tmp, dest)
     return True
 

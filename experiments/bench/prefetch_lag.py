@@ -52,8 +52,8 @@ def run_one(root: Path, config: str, seed: int, prefetch: bool, extra: list[str]
     return summarize(d, seed, prefetch, wall)
 
 
-def summarize(d: Path, seed: int, prefetch: bool, wall: float) -> dict:
-    metrics = read_rows(d / "metrics.csv")
+def summarize(d: Path, seed: int, prefetch: bool, wall: float, metrics: list[dict] | None = None) -> dict:
+    metrics = metrics if metrics is not None else read_rows(d / "metrics.csv")
     return {"seed": seed, "prefetch": prefetch, "run_dir": str(d), "wall_s": round(wall, 1),
             "frames": int(metrics[-1]["frames"]),
             "train_fps": round(statistics.median(float(r["time/fps"]) for r in metrics[1:]), 1),
@@ -63,12 +63,12 @@ def summarize(d: Path, seed: int, prefetch: bool, wall: float) -> dict:
 def existing_run(d: Path) -> dict:
     """A finished run directory as `run_one` reports it: seed and prefetch from its stored config, wall time the
     sum of its iterations' times."""
-    stored = d / ".hydra" / "config.yaml"
-    if not stored.is_file() or not read_rows(d / "metrics.csv"):
+    stored, metrics = d / ".hydra" / "config.yaml", read_rows(d / "metrics.csv")
+    if not stored.is_file() or not metrics:
         raise SystemExit(f"error: --runs {d}: not a run directory with .hydra/config.yaml and metrics.csv")
     cfg = yaml.safe_load(stored.read_text())
-    wall = sum(iteration_seconds(r) for r in read_rows(d / "metrics.csv"))
-    return summarize(d, int(cfg["seed"]), bool(cfg["budget"].get("prefetch", False)), wall)
+    wall = sum(iteration_seconds(r) for r in metrics)
+    return summarize(d, int(cfg["seed"]), bool(cfg["budget"].get("prefetch", False)), wall, metrics)
 
 
 def main() -> None:
