@@ -30,6 +30,8 @@ BAD = [  # (override, text the one-line error must contain)
     ("agent.mlp_hidden=[64,0]", "agent.mlp_hidden"),
     ("agent.obs_clip=-1", "agent.obs_clip"),
     ("agent.desired_kl=0", "agent.desired_kl=0"),
+    ("agent.proximal_policy=ewma", "agent.proximal_policy='ewma'"),
+    ("agent.max_proximal_weight=0.5", "agent.max_proximal_weight=0.5"),
     ("device=tpu", "device='tpu'"),
     ("env.timeout_s=inf", "env.timeout_s=inf"),
     ("env.timeout_s=0", "env.timeout_s: 0"),

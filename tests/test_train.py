@@ -325,3 +325,18 @@ def test_the_kl_adaptive_lr_follows_each_updates_kl_and_is_switched_on_at_a_resu
     lrs = [float(x["lr"]) for x in rows(d)][2:]
     assert lrs == pytest.approx([2.5e-4 / 1.5 ** k for k in range(5)])
     assert torch.load(d / "checkpoints" / "latest.pt", weights_only=True)["lr_scale"] == pytest.approx(1.5 ** -5)
+
+
+def test_prefetch_with_the_update_start_proximal_policy_logs_the_samples_weights(tmp_path):
+    """budget.prefetch=true with agent.proximal_policy=update_start trains end to end and logs each batch's
+    pi_proximal / pi_behaviour: 1 for the first batch (the initial policy collected it and is the first update's
+    proximal policy), then off 1, within the cap, once batches come from the policy one update old."""
+    d = tmp_path / "run"
+    run(d, "budget.prefetch=true", "budget.frames=2048", "logger=csv", "agent.proximal_policy=update_start",
+        "agent.max_proximal_weight=4.0")
+    r = rows(d)
+    assert int(r[-1]["frames"]) == 2048 and len(r) >= 3
+    means = [float(x["train/proximal_weight_mean"]) for x in r]
+    assert means[0] == pytest.approx(1.0, abs=1e-5) and float(r[0]["train/proximal_weight_max"]) < 1.001
+    assert all(m != pytest.approx(1.0, abs=1e-5) for m in means[1:])
+    assert all(0.0 < float(x["train/proximal_weight_max"]) <= 4.0 for x in r)

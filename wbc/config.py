@@ -169,6 +169,12 @@ class AgentCfg:
     # desired_kl / 2 multiplied by 1.5, within 1 % and 100 % of the schedule's lr (PPOLearner.adapt_lr)
     desired_kl: Optional[float] = None
     clip_epsilon: float = 0.2
+    # what the clip is taken against (beyond the paper): `behaviour`, the policy that collected the batch (PPO);
+    # `update_start`, the policy as the update begins, the surrogate weighted by its ratio to the behaviour policy
+    # (the decoupled objective of Hilton et al. 2021, TorchRL's `delay_actor`): with `budget.prefetch=true` the batch
+    # comes from the policy one update older, whose clip region the last update has already spent
+    proximal_policy: str = "behaviour"
+    max_proximal_weight: Optional[float] = None  # update_start: cap on each sample's pi_proximal / pi_behaviour
     clip_value: bool = False
     gamma: float = 0.999
     gae_lambda: float = 0.8
@@ -247,6 +253,7 @@ class Config:
 
 
 PRECISIONS = ("fp32", "bf16", "auto")  # auto: bf16 where the learner device supports it fast, else fp32
+PROXIMAL_POLICIES = ("behaviour", "update_start")  # AgentCfg.proximal_policy
 
 
 def register() -> None:
@@ -324,12 +331,16 @@ def check(cfg) -> str | None:
         return f"adr.retreat={cfg.adr.retreat!r} not in {RETREAT_RULES}"
     if cfg.agent.lr_schedule not in ("piecewise", "constant"):
         return f"agent.lr_schedule={cfg.agent.lr_schedule!r} not in (piecewise, constant)"
+    if cfg.agent.max_proximal_weight is not None and not cfg.agent.max_proximal_weight >= 1:
+        return (f"agent.max_proximal_weight={cfg.agent.max_proximal_weight}: a cap on pi_proximal / pi_behaviour "
+                "must be >= 1 (or null: none)")
     if cfg.agent.desired_kl is not None and not cfg.agent.desired_kl > 0:
         return f"agent.desired_kl={cfg.agent.desired_kl}: the KL-adaptive lr needs a target > 0 (or null: off)"
     from wbc.agent.models import INITS, NETS, OBS_NORMS
 
     for key, choices in (("agent.net", NETS), ("agent.obs_norm", OBS_NORMS), ("agent.init", INITS),
-                         ("agent.reward_norm", ("none", "running")), ("agent.precision", PRECISIONS)):
+                         ("agent.reward_norm", ("none", "running")), ("agent.precision", PRECISIONS),
+                         ("agent.proximal_policy", PROXIMAL_POLICIES)):
         if _get(cfg, key) not in choices:
             return f"{key}={_get(cfg, key)!r} not in ({', '.join(choices)})"
     if not cfg.agent.mlp_hidden or any(h < 1 for h in cfg.agent.mlp_hidden):

@@ -7,6 +7,9 @@ lr_hold_fraction: 0.005   # lr stays at `lr` for the first 0.5 % of training
 lr_decay_end_fraction: 0.8
 desired_kl: null          # KL-adaptive lr (beyond the paper): a target approximate KL per update; null: off
 clip_epsilon: 0.2
+proximal_policy: behaviour  # behaviour (PPO: clip against the collecting policy) | update_start (beyond the paper:
+                            # clip against the policy as the update begins, for budget.prefetch=true's stale batches)
+max_proximal_weight: null   # update_start: cap on each sample's weight pi_proximal / pi_behaviour; null: none
 clip_value: false         # the reference's cliprange_vf = -1
 gamma: 0.999
 gae_lambda: 0.8

@@ -29,3 +29,74 @@ def test_the_kl_adaptive_lr_off_changes_nothing():
     ln = _learner(None)
     PPOLearner.adapt_lr(ln, 1.0)
     assert ln.lr_scale == 1.0
+
+
+def _ppo_fast(*overrides):
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from wbc import config as schema
+
+    schema.register()
+    conf = str(Path(__file__).resolve().parents[2] / "conf")
+    with initialize_config_dir(config_dir=conf, version_base="1.3"):
+        return OmegaConf.to_container(compose(config_name="config", overrides=[
+            "budget=smoke", "agent=ppo_fast", "budget.sims_per_worker=4", "budget.steps_per_sim=64",
+            *overrides]), resolve=True)
+
+
+def _collect(learner, sim, steps: int = 64, n: int = 4):
+    """A batch [n, steps] in the layout TorchRL's collector gives: observations near the sim's box, the learner's
+    collector policy's actions and log-probs, random rewards, an episode end every 16 steps."""
+    import torch
+    from tensordict import TensorDict
+
+    low = torch.as_tensor(sim.obs_norm_low, dtype=torch.float32)
+    high = torch.as_tensor(sim.obs_norm_high, dtype=torch.float32)
+    obs = low + (high - low) * torch.rand(n, steps + 1, len(low))
+    td = TensorDict({"observation": obs[:, :-1]}, [n, steps])
+    with torch.no_grad():
+        learner.policy(td)
+    done = torch.zeros(n, steps, 1, dtype=torch.bool)
+    done[:, 15::16] = True
+    td["next"] = TensorDict({"observation": obs[:, 1:], "reward": torch.randn(n, steps, 1), "done": done,
+                             "terminated": done.clone()}, [n, steps])
+    return td
+
+
+def test_clipping_against_the_update_start_policy_is_ppo_on_a_fresh_batch_and_tracks_the_learner():
+    """agent.proximal_policy=update_start: on a batch the current policy collected it is PPO, bit for bit; on a
+    batch one update old (what budget.prefetch=true gives) each sample is weighted by pi / pi_behaviour of the
+    policy as that update begins."""
+    import torch
+
+    from wbc.agent.learner import Sizes
+    from wbc.envs.batched import make_batched_env
+
+    probe = make_batched_env("wbc/Gap-v0", 1)
+    sim = probe.sims[0]
+    learners, params = {}, {}
+    for prox in ("behaviour", "update_start"):
+        cfg = _ppo_fast(f"agent.proximal_policy={prox}")
+        torch.manual_seed(0)
+        learners[prox] = ln = PPOLearner(cfg["agent"], sim, Sizes.of(cfg), torch.device("cpu"))
+        stats = ln.update(_collect(ln, sim), 2.5e-4)
+        params[prox] = [p.detach().clone() for p in ln.module.parameters()]
+    probe.close()
+    assert all(torch.equal(a, b) for a, b in zip(params["behaviour"], params["update_start"]))
+    assert stats["train/proximal_weight_mean"] == 1.0 and stats["train/proximal_weight_max"] == 1.0
+
+    ln = learners["update_start"]
+    torch.manual_seed(1)
+    stale = _collect(ln, sim)  # the policy after update 1 collects ...
+    ln.update(_collect(ln, sim), 2.5e-4)  # ... then learns from a batch of its own
+    flat = stale.reshape(-1)
+    with torch.no_grad():  # the policy as the next update begins, on the stale batch's actions
+        lp = ln.ac.loss_policy.get_dist(flat.select("observation")).log_prob(flat["action"])
+    weight = (lp - flat["action_log_prob"]).exp()
+    assert not torch.allclose(weight, torch.ones_like(weight))
+    stats = ln.update(stale, 2.5e-4)
+    assert stats["train/proximal_weight_mean"] == pytest.approx(float(weight.mean()), rel=1e-6)
+    assert stats["train/proximal_weight_max"] == pytest.approx(float(weight.max()), rel=1e-6)

@@ -7,7 +7,7 @@ from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from wbc.agent.models import make_actor_critic
-from wbc.agent.ppo import learning_rate, make_loss
+from wbc.agent.ppo import PROXIMAL_WEIGHT, decoupled_minibatch, learning_rate, make_loss, proximal_log_probs
 
 AGENT = dict(lr=2.5e-4, lr_end=2.0e-4, lr_schedule="piecewise", lr_hold_fraction=0.005, lr_decay_end_fraction=0.8,
              clip_epsilon=0.2, clip_value=False, gamma=0.999, gae_lambda=0.8, entropy_coef=0.00376, critic_coef=0.5,
@@ -85,6 +85,35 @@ def test_the_lean_loss_is_the_tensordict_actors_loss(net):
         torch.testing.assert_close(outs[0][k], outs[1][k], rtol=0, atol=0)
     for a, b in zip(*grads):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("net", ["paper", "mlp"])
+def test_the_update_start_proximal_policy_is_torchrls_decoupled_objective(net):
+    """`agent.proximal_policy=update_start` (the proximal policy's log-probs and weights computed once, the weights
+    put on the standardised advantages) against ClipPPOLoss's own `delay_actor` (functional, its proximal copy set
+    to the current parameters) on a batch collected by an older policy: the same loss terms and gradients."""
+    from torchrl.objectives import ClipPPOLoss, HardUpdate
+
+    torch.manual_seed(0)
+    ac = make_actor_critic(torch.zeros(412), torch.ones(412), net=net, obs_norm="running")
+    td = _loss_batch(ac)
+    td["action_log_prob"] = td["action_log_prob"] + 0.3 * torch.randn(len(td))  # the behaviour policy: older
+    agent = {**AGENT, "proximal_policy": "update_start"}
+    lean, _ = make_loss(ac, agent)
+    data = td.clone()
+    data["action_log_prob"], data[PROXIMAL_WEIGHT] = proximal_log_probs(lean, data, None)
+    reference = ClipPPOLoss(ac.loss_policy, ac.value_head, functional=True, delay_actor=True, clip_epsilon=0.2,
+                            entropy_coeff=0.00376, critic_coeff=0.5, loss_critic_type="l2", normalize_advantage=True)
+    HardUpdate(reference)  # copies the current parameters into the proximal policy
+    outs, grads = [], []
+    for loss, batch in ((lean, decoupled_minibatch(lean, data, True)), (reference, td)):
+        outs.append(_backward(ac, loss, batch))
+        grads.append([p.grad.clone() for p in loss.parameters()])
+    assert outs[1]["clip_fraction"] > 0 or outs[1]["mean_ratio"] != 1  # the batch is off-policy
+    for k in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "clip_fraction"):
+        torch.testing.assert_close(outs[0][k], outs[1][k], rtol=1e-5, atol=1e-7)
+    for a, b in zip(*grads):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-7)
 
 
 def test_single_trunk_pass_loss_has_the_two_pass_gradients(ac):

@@ -19,7 +19,8 @@ from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
 
 from wbc.agent.models import ActorCritic, actor_critic_for
-from wbc.agent.ppo import learning_rate, make_loss, make_optimizer, pick_precision
+from wbc.agent.ppo import (PROXIMAL_WEIGHT, decoupled_minibatch, learning_rate, make_loss, make_optimizer,
+                           pick_precision, proximal_log_probs)
 from wbc.agent.reward_scaling import RewardScaler
 
 # the KL-adaptive lr (`agent.desired_kl`): the step of its scale after an update, and the scale's range
@@ -78,6 +79,8 @@ class PPOLearner:
         self.loss_keys = [*self.ac.actor.in_keys, tk.action, tk.sample_log_prob, tk.advantage, tk.value_target,
                           tk.value]
         self.lr_scale = 1.0  # the KL-adaptive lr's factor on the schedule's lr (1 while `desired_kl` is off)
+        # `agent.proximal_policy=update_start`: the clip against the policy as each update begins (ppo.proximal_log_probs)
+        self.decoupled = agent.get("proximal_policy", "behaviour") == "update_start"
 
     def set_agent_values(self, values: dict[str, float]) -> None:
         """Put learner settings in force over the config's (a fired stage trigger's `lr`, `entropy_coef`,
@@ -123,15 +126,25 @@ class PPOLearner:
         if obs is not None:
             with torch.no_grad():
                 before = torch.log_softmax(self.ac.logits(obs).float(), -1)
+        proximal = None  # the policy as the update begins: its log-probs and weights (`agent.proximal_policy`)
+        if self.decoupled:
+            with self.precision():
+                proximal = proximal_log_probs(self.loss_fn, batch.reshape(-1), self.agent.get("max_proximal_weight"))
         for epoch in range(self.sizes.epochs):
             if epoch == 0 or self.agent["recompute_gae_each_epoch"]:
                 with torch.no_grad():
                     self.gae(batch)
+                data = batch.reshape(-1).select(*self.loss_keys)
+                if proximal is not None:
+                    data[self.loss_fn.tensor_keys.sample_log_prob], data[PROXIMAL_WEIGHT] = proximal
                 self.buffer.empty()
-                self.buffer.extend(batch.reshape(-1).select(*self.loss_keys))
+                self.buffer.extend(data)
             for _ in range(self.sizes.minibatches):
+                mb = self.buffer.sample()
+                if self.decoupled:
+                    mb = decoupled_minibatch(self.loss_fn, mb, self.agent["normalize_advantage"])
                 with self.precision():
-                    out = self.loss_fn(self.buffer.sample())
+                    out = self.loss_fn(mb)
                 loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
@@ -151,8 +164,12 @@ class PPOLearner:
         self.ac.obs_norm.update(batch["observation"])
         if self.policy is not self.ac.collector_policy:
             TensorDict.from_module(self.ac.collector_policy).data.to("cpu").to_module(self.policy)
-        return {**{f"loss/{k}" if k.startswith("loss") else f"train/{k}": v / n_updates for k, v in sums.items()},
-                "train/kl_update": kl_update}
+        stats = {**{f"loss/{k}" if k.startswith("loss") else f"train/{k}": v / n_updates for k, v in sums.items()},
+                 "train/kl_update": kl_update}
+        if proximal is not None:  # pi_proximal / pi_behaviour over the batch: 1 where the batch is the policy's own
+            stats["train/proximal_weight_mean"] = float(proximal[1].mean())
+            stats["train/proximal_weight_max"] = float(proximal[1].max())
+        return stats
 
     def state_dict(self) -> dict:
         return {"model": self.module.state_dict(), "optimizer": self.optimizer.state_dict(),

@@ -295,7 +295,10 @@ class LossPolicy(TensorDictModuleBase):
 
     def get_dist(self, tensordict) -> MultiCategorical:
         hidden = self.common_net(tensordict.get("observation"))
-        tensordict.set("hidden", hidden)
+        # a call without autograd after the loss's own (TorchRL's `delay_actor` proximal policy, which
+        # tests/agent/test_models.py uses) must not replace the "hidden" the value head backpropagates through
+        if torch.is_grad_enabled() or "hidden" not in tensordict.keys():
+            tensordict.set("hidden", hidden)
         return MultiCategorical(self.policy_net(hidden))
 
     def forward(self, tensordict):

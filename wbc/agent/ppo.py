@@ -19,7 +19,11 @@ def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
     tensor calls) and its value head (the trunk runs once per minibatch), GAE its full critic. `functional=False`:
     the loss runs the modules' own parameters instead of swapping a copy of them in on every call (less per-call
     overhead around a small network: experiments/bench/learner_update.py). The losses, gradients and the
-    optimiser's parameter order are those of ClipPPOLoss over the TensorDict actor (tests/agent/test_models.py)."""
+    optimiser's parameter order are those of ClipPPOLoss over the TensorDict actor (tests/agent/test_models.py).
+
+    With `agent.proximal_policy=update_start` the learner standardises each minibatch's advantages itself before
+    weighting them (`decoupled_minibatch`), so the loss is built without its own normalisation."""
+    decoupled = agent.get("proximal_policy", "behaviour") == "update_start"
     loss = ClipPPOLoss(
         ac.loss_policy, ac.value_head,
         functional=False,
@@ -27,7 +31,7 @@ def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
         entropy_coeff=agent["entropy_coef"],
         critic_coeff=agent["critic_coef"],
         loss_critic_type="l2",
-        normalize_advantage=agent["normalize_advantage"],
+        normalize_advantage=agent["normalize_advantage"] and not decoupled,
         clip_value=agent["clip_epsilon"] if agent["clip_value"] else None,
     )
     # deactivate_vmap: the critic takes any batch shape, so observations and next observations go through it as
@@ -35,6 +39,38 @@ def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
     gae = GAE(gamma=agent["gamma"], lmbda=agent["gae_lambda"], value_network=ac.critic, average_gae=False,
               deactivate_vmap=True)
     return loss, gae
+
+
+PROXIMAL_WEIGHT = "proximal_weight"  # a minibatch key: pi_proximal / pi_behaviour of each sample
+
+
+def proximal_log_probs(loss: ClipPPOLoss, data, max_weight: float | None) -> tuple[torch.Tensor, torch.Tensor]:
+    """For the decoupled objective (Hilton et al. 2021, "Batch size-invariance for policy optimization";
+    `agent.proximal_policy=update_start`): the log-probs of `data`'s actions under the policy as it is now, the
+    update's proximal policy (no gradient), and each sample's weight pi_proximal / pi_behaviour (truncated at
+    `max_weight` unless None). The learner stores the first as the samples' log-probs, so ClipPPOLoss clips
+    r = pi / pi_proximal, and `decoupled_minibatch` puts the weight w on the advantage: min(r w A, clip(r) w A) =
+    w min(r A, clip(r) A), the decoupled objective, as w > 0. TorchRL's `delay_actor` computes the same objective
+    in its functional mode only (1.12x the time of a 64 x 64 MLP update, paired, beside a training), with a proximal pass on
+    every minibatch; here it is one pass per update (tests/agent/test_models.py holds both equal)."""
+    tk = loss.tensor_keys
+    behaviour = data[tk.sample_log_prob]
+    with torch.no_grad():
+        prox = loss.actor_network.get_dist(data.select(*loss.actor_network.in_keys)).log_prob(data[tk.action])
+    prox = prox.to(behaviour.dtype)
+    weight = (prox - behaviour).exp()
+    return prox, (weight if max_weight is None else weight.clamp_max(max_weight))
+
+
+def decoupled_minibatch(loss: ClipPPOLoss, mb, normalize: bool):
+    """A minibatch whose log-probs and `PROXIMAL_WEIGHT` come from `proximal_log_probs`, for the loss: its advantages standardised as ClipPPOLoss does with
+    `normalize_advantage` (over the minibatch, before any weighting), then multiplied by each sample's weight."""
+    tk = loss.tensor_keys
+    adv = mb[tk.advantage]
+    if normalize and adv.numel() > 1:
+        adv = (adv - adv.mean()) / adv.std().clamp_min(torch.finfo(torch.float).resolution)
+    mb[tk.advantage] = adv * mb[PROXIMAL_WEIGHT].reshape(adv.shape)
+    return mb
 
 
 def pick_precision(precision: str, device: torch.device) -> torch.dtype | None:

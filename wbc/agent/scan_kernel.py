@@ -131,8 +131,9 @@ def _forward_batch(scans, theta, table, n_acts, slope):
 
 
 def conv_params(conv: nn.Sequential) -> list[torch.Tensor]:
-    """The stack's weights and biases in the order `layer_table` lays them out."""
-    return [p for m in conv for p in m.parameters()]
+    """The stack's weights and biases in the order `layer_table` lays them out. Read as attributes, not through
+    `parameters()`: inside TorchRL's functional calls (`TensorDict.to_module`) they are plain tensors."""
+    return [t for m in conv if isinstance(m, nn.Conv1d) for t in (m.weight, m.bias)]
 
 
 def leaky_slope(conv: nn.Sequential) -> float:
