@@ -51,8 +51,8 @@ def proximal_log_probs(loss: ClipPPOLoss, data, max_weight: float | None) -> tup
     `max_weight` unless None). The learner stores the first as the samples' log-probs, so ClipPPOLoss clips
     r = pi / pi_proximal, and `decoupled_minibatch` puts the weight w on the advantage: min(r w A, clip(r) w A) =
     w min(r A, clip(r) A), the decoupled objective, as w > 0. TorchRL's `delay_actor` computes the same objective
-    in its functional mode only (1.12x the time of a 64 x 64 MLP update, paired, beside a training), with a proximal pass on
-    every minibatch; here it is one pass per update (tests/agent/test_models.py holds both equal)."""
+    in its functional mode only (1.12x the time of a 64 x 64 MLP update, paired, beside a training), with a
+    proximal pass on every minibatch; here it is one pass per update (tests/agent/test_models.py holds both equal)."""
     tk = loss.tensor_keys
     behaviour = data[tk.sample_log_prob]
     with torch.no_grad():
