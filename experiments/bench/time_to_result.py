@@ -140,6 +140,8 @@ def speed_ratios(rows: dict) -> dict:
     paired = results.get("corridor_over_gap_paired", {}).get("batched_16")
     return {"wbc_over_sb3_simbatch": fps["wbc_ppo_fast"] / fps["sb3_simbatch_vecenv"],
             "wbc_prefetch_over_sb3_simbatch": fps["wbc_ppo_fast_prefetch"] / fps["sb3_simbatch_vecenv"],
+            "wbc_prefetch_proximal_over_sb3_simbatch": (fps["wbc_ppo_fast_prefetch_proximal"] / fps["sb3_simbatch_vecenv"]
+                                                        if "wbc_ppo_fast_prefetch_proximal" in fps else None),
             "corridor_over_gap_batched_16": paired if paired is not None else corridor / gap,
             "e2e_prefetch_over_gap_batched_16": fps["wbc_ppo_fast_prefetch"] / gap}
 

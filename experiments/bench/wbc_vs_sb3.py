@@ -3,9 +3,10 @@
     python experiments/bench/wbc_vs_sb3.py [--frames 131072] [--rounds 1] [--out experiments/bench/wbc_vs_sb3.json]
 
 Runs `experiments/compare_sb3.py` (seed 0, Gap-env, clamp, 0.5 m, 16 envs x 128 steps, 10 epochs x 4 minibatches)
-for SB3 on its `DummyVecEnv`, wbc, SB3 on one `SimBatch` (wbc's batched env behind SB3's VecEnv API) and wbc with
-`budget.prefetch=true` (the next batch collected in a worker process during the update), one after the other in each
-round, each in a fresh directory; frames/s as `compare_sb3.run_fps` reads them (wbc: the sum of
+for SB3 on its `DummyVecEnv`, wbc, SB3 on one `SimBatch` (wbc's batched env behind SB3's VecEnv API), wbc with
+`budget.prefetch=true` (the next batch collected in a worker process during the update) and the same with
+`agent.proximal_policy=update_start` (the clip taken against the policy as each update begins), one after the other
+in each round, each in a fresh directory; frames/s as `compare_sb3.run_fps` reads them (wbc: the sum of
 its iterations' collect, learn and logging time; SB3: its episode log's wall clock). Prints the medians and the
 ratios, writes JSON. Needs the `sb3` extra (`pip install -e .[sb3]`). Measure on an otherwise idle machine.
 """
@@ -30,7 +31,8 @@ from wbc.runlog import machine_record  # noqa: E402
 # (name, learner, SB3's vec env, extra wbc.run overrides)
 RUNS = (("sb3_dummyvecenv", "sb3", "dummy", []), ("wbc_ppo_fast", "wbc", None, []),
         ("sb3_simbatch_vecenv", "sb3", "batched", []),
-        ("wbc_ppo_fast_prefetch", "wbc", None, ["budget.prefetch=true"]))  # the next batch collected during the update
+        ("wbc_ppo_fast_prefetch", "wbc", None, ["budget.prefetch=true"]),  # the next batch collected during the update
+        ("wbc_ppo_fast_prefetch_proximal", "wbc", None, ["budget.prefetch=true", "agent.proximal_policy=update_start"]))
 
 
 def main() -> None:
@@ -66,11 +68,14 @@ def main() -> None:
            "wbc_over_sb3_dummyvecenv": med["wbc_ppo_fast"] / med["sb3_dummyvecenv"],
            "wbc_over_sb3_simbatch": med["wbc_ppo_fast"] / med["sb3_simbatch_vecenv"],
            "wbc_prefetch_over_sb3_simbatch": med["wbc_ppo_fast_prefetch"] / med["sb3_simbatch_vecenv"],
-           "wbc_prefetch_over_wbc": med["wbc_ppo_fast_prefetch"] / med["wbc_ppo_fast"]}
+           "wbc_prefetch_over_wbc": med["wbc_ppo_fast_prefetch"] / med["wbc_ppo_fast"],
+           "wbc_prefetch_proximal_over_sb3_simbatch":
+               med["wbc_ppo_fast_prefetch_proximal"] / med["sb3_simbatch_vecenv"]}
     print(f"wbc / SB3 (DummyVecEnv) {out['wbc_over_sb3_dummyvecenv']:.2f}x, "
           f"wbc / SB3 (SimBatch) {out['wbc_over_sb3_simbatch']:.2f}x, "
           f"wbc prefetch / SB3 (SimBatch) {out['wbc_prefetch_over_sb3_simbatch']:.2f}x, "
-          f"wbc prefetch / wbc {out['wbc_prefetch_over_wbc']:.2f}x")
+          f"wbc prefetch / wbc {out['wbc_prefetch_over_wbc']:.2f}x, "
+          f"wbc prefetch + proximal / SB3 (SimBatch) {out['wbc_prefetch_proximal_over_sb3_simbatch']:.2f}x")
     args.out.write_text(json.dumps(out, indent=2) + "\n")
     print(f"wrote {args.out}")
 

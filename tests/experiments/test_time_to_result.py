@@ -69,7 +69,10 @@ def test_speed_ratios_are_read_off_the_rows_of_one_run():
                 "wbc/Gap-v0": {"batched_16": 20000.0}, "wbc/Corridor-v0": {"batched_16": 15000.0}}}}}
     r = ttr.speed_ratios(rows)
     assert r == {"wbc_over_sb3_simbatch": 0.75, "wbc_prefetch_over_sb3_simbatch": 1.5,
+                 "wbc_prefetch_proximal_over_sb3_simbatch": None,  # a row from before the proximal run existed
                  "corridor_over_gap_batched_16": 0.75, "e2e_prefetch_over_gap_batched_16": 0.3}
+    rows["wbc_vs_sb3"]["frames_per_s"]["wbc_ppo_fast_prefetch_proximal"] = 5000.0
+    assert ttr.speed_ratios(rows)["wbc_prefetch_proximal_over_sb3_simbatch"] == 1.25
     assert {name for name, _, _ in ttr.SPEED_ROWS} == {"wbc_vs_sb3", "env_step", "train_throughput_s16"}
     rows["train_throughput_s16"]["results"]["corridor_over_gap_paired"] = {"batched_16": 0.9}  # measured in pairs
     assert ttr.speed_ratios(rows)["corridor_over_gap_batched_16"] == 0.9
