@@ -1,0 +1,5 @@
+- +experiment=ablation
+- ablate=init
+- seed=1
+- budget.learner_threads=1
+- progress=false

@@ -1,0 +1,5 @@
+- +experiment=ablation
+- ablate=net
+- seed=1
+- budget.learner_threads=1
+- progress=false

@@ -1,0 +1,7 @@
+- +experiment=ablation
+- ablate=none
+- seed=1
+- budget.prefetch=true
+- agent.proximal_policy=update_start
+- budget.learner_threads=1
+- progress=false
