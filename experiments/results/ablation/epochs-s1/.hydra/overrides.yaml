@@ -1,0 +1,5 @@
+- +experiment=ablation
+- ablate=epochs
+- seed=1
+- budget.learner_threads=1
+- progress=false

@@ -1,0 +1,5 @@
+- +experiment=ablation
+- ablate=lr_schedule
+- seed=1
+- budget.learner_threads=1
+- progress=false
