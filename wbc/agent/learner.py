@@ -20,7 +20,7 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacem
 
 from wbc.agent.models import ActorCritic, actor_critic_for
 from wbc.agent.ppo import (PROXIMAL_WEIGHT, decoupled_minibatch, learning_rate, make_loss, make_optimizer,
-                           pick_precision, proximal_log_probs)
+                           pick_precision, proximal_log_probs, uses_proximal_policy)
 from wbc.agent.reward_scaling import RewardScaler
 
 # the KL-adaptive lr (`agent.desired_kl`): the step of its scale after an update, and the scale's range
@@ -79,8 +79,8 @@ class PPOLearner:
         self.loss_keys = [*self.ac.actor.in_keys, tk.action, tk.sample_log_prob, tk.advantage, tk.value_target,
                           tk.value]
         self.lr_scale = 1.0  # the KL-adaptive lr's factor on the schedule's lr (1 while `desired_kl` is off)
-        # `agent.proximal_policy=update_start`: the clip against the policy as each update begins (ppo.proximal_log_probs)
-        self.decoupled = agent.get("proximal_policy", "behaviour") == "update_start"
+        # `agent.proximal_policy=update_start`: clip against the policy as each update begins (ppo.proximal_log_probs)
+        self.decoupled = uses_proximal_policy(agent)
 
     def set_agent_values(self, values: dict[str, float]) -> None:
         """Put learner settings in force over the config's (a fired stage trigger's `lr`, `entropy_coef`,
@@ -141,7 +141,7 @@ class PPOLearner:
                 self.buffer.extend(data)
             for _ in range(self.sizes.minibatches):
                 mb = self.buffer.sample()
-                if self.decoupled:
+                if proximal is not None:
                     mb = decoupled_minibatch(self.loss_fn, mb, self.agent["normalize_advantage"])
                 with self.precision():
                     out = self.loss_fn(mb)

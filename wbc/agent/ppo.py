@@ -23,7 +23,7 @@ def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
 
     With `agent.proximal_policy=update_start` the learner standardises each minibatch's advantages itself before
     weighting them (`decoupled_minibatch`), so the loss is built without its own normalisation."""
-    decoupled = agent.get("proximal_policy", "behaviour") == "update_start"
+    decoupled = uses_proximal_policy(agent)
     loss = ClipPPOLoss(
         ac.loss_policy, ac.value_head,
         functional=False,
@@ -42,6 +42,11 @@ def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
 
 
 PROXIMAL_WEIGHT = "proximal_weight"  # a minibatch key: pi_proximal / pi_behaviour of each sample
+
+
+def uses_proximal_policy(agent: Mapping) -> bool:
+    """Whether the clip is taken against the policy as the update begins (`agent.proximal_policy=update_start`)."""
+    return agent.get("proximal_policy", "behaviour") == "update_start"
 
 
 def proximal_log_probs(loss: ClipPPOLoss, data, max_weight: float | None) -> tuple[torch.Tensor, torch.Tensor]:
@@ -63,8 +68,9 @@ def proximal_log_probs(loss: ClipPPOLoss, data, max_weight: float | None) -> tup
 
 
 def decoupled_minibatch(loss: ClipPPOLoss, mb, normalize: bool):
-    """A minibatch whose log-probs and `PROXIMAL_WEIGHT` come from `proximal_log_probs`, for the loss: its advantages standardised as ClipPPOLoss does with
-    `normalize_advantage` (over the minibatch, before any weighting), then multiplied by each sample's weight."""
+    """A minibatch whose log-probs and `PROXIMAL_WEIGHT` come from `proximal_log_probs`, for the loss: its
+    advantages standardised as ClipPPOLoss does with `normalize_advantage` (over the minibatch, before any
+    weighting), then multiplied by each sample's weight."""
     tk = loss.tensor_keys
     adv = mb[tk.advantage]
     if normalize and adv.numel() > 1:
