@@ -8,11 +8,11 @@ times do: read them only from a run with nothing else on the machine.
 
     python experiments/bench/prefetch_lag.py [--seeds 0 1] [--config learn_check] [--modes ...] [-- overrides...]
     python experiments/bench/prefetch_lag.py --config gap_stage1 --seeds 0 1      # Gap-env stage 1, 3M frames
+    python experiments/bench/prefetch_lag.py --runs DIR [DIR ...] --out F.json     # report on runs already made
 
 `--modes` (default: sync prefetch): `sync` is `budget.prefetch=false`, `prefetch` is `budget.prefetch=true`, and
 `prefetch_proximal` is `budget.prefetch=true agent.proximal_policy=update_start` (the clip taken against the policy
 as each update begins instead of the one-update-older policy that collected the batch).
-    python experiments/bench/prefetch_lag.py --runs DIR [DIR ...] --out F.json     # report on runs already made
 
 `--runs` trains nothing: it reads finished run directories (each run's seed and `budget.prefetch` from its
 `.hydra/config.yaml`, e.g. the ablation's `none-s<seed>` rows beside `budget.prefetch=true` runs of the same
@@ -49,8 +49,7 @@ MODES = {"sync": (False, "behaviour"), "prefetch": (True, "behaviour"), "prefetc
 
 
 def mode_of(prefetch: bool, proximal: str) -> str:
-    return next(m for m, v in MODES.items() if v == (prefetch, proximal)) if (prefetch, proximal) in MODES.values() \
-        else f"prefetch={prefetch} proximal_policy={proximal}"
+    return {v: k for k, v in MODES.items()}.get((prefetch, proximal), f"prefetch={prefetch} proximal_policy={proximal}")
 
 
 def _mode_order(mode: str) -> int:
@@ -67,12 +66,12 @@ def run_one(root: Path, config: str, seed: int, mode: str, extra: list[str]) -> 
     wall = time.perf_counter() - t
     if p.returncode != 0:
         raise SystemExit(f"error: {' '.join(cmd)} failed:\n{p.stderr[-2000:]}")
-    return summarize(d, seed, mode, wall)
+    return summarize(d, seed, mode, prefetch, wall)
 
 
-def summarize(d: Path, seed: int, mode: str, wall: float, metrics: list[dict] | None = None) -> dict:
+def summarize(d: Path, seed: int, mode: str, prefetch: bool, wall: float, metrics: list[dict] | None = None) -> dict:
     metrics = metrics if metrics is not None else read_rows(d / "metrics.csv")
-    return {"seed": seed, "mode": mode, "prefetch": mode.startswith("prefetch"), "run_dir": str(d),
+    return {"seed": seed, "mode": mode, "prefetch": prefetch, "run_dir": str(d),
             "wall_s": round(wall, 1),
             "frames": int(metrics[-1]["frames"]),
             "train_fps": round(statistics.median(float(r["time/fps"]) for r in metrics[1:]), 1),
@@ -87,8 +86,9 @@ def existing_run(d: Path) -> dict:
         raise SystemExit(f"error: --runs {d}: not a run directory with .hydra/config.yaml and metrics.csv")
     cfg = yaml.safe_load(stored.read_text())
     wall = sum(iteration_seconds(r) for r in metrics)
-    mode = mode_of(bool(cfg["budget"].get("prefetch", False)), cfg["agent"].get("proximal_policy", "behaviour"))
-    return summarize(d, int(cfg["seed"]), mode, wall, metrics)
+    prefetch = bool(cfg["budget"].get("prefetch", False))
+    mode = mode_of(prefetch, cfg["agent"].get("proximal_policy", "behaviour"))
+    return summarize(d, int(cfg["seed"]), mode, prefetch, wall, metrics)
 
 
 def main() -> None:
