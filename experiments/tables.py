@@ -75,30 +75,44 @@ from wbc.paper import PAPER, PAPER_BUDGET
 from wbc.runlog import iteration_seconds, paused_seconds
 
 
+def is_run(d: Path) -> bool:
+    """A run directory (its `.hydra/config.yaml`), as opposed to a sweep directory of runs."""
+    return (d / ".hydra" / "config.yaml").is_file()
+
+
+def load_run(d: Path) -> tuple[dict | None, str | None]:
+    """One run directory -> (its row's data, None), or (None, why it gives no row)."""
+    cfg_path = d / ".hydra" / "config.yaml"
+    if not cfg_path.is_file():
+        return None, f"{d.name}: no .hydra/config.yaml"
+    cfg = yaml.safe_load(cfg_path.read_text())
+    try:  # Hydra stores the config unresolved (`frames: ${env.paper.frames}` in the paper budgets)
+        cfg = OmegaConf.to_container(OmegaConf.create(cfg), resolve=True)
+    except Exception:  # noqa: BLE001 - an interpolation this script cannot resolve: keep the raw values
+        pass
+    evals = {}
+    for f in sorted(d.glob("eval-*.json")):
+        e = json.loads(f.read_text())
+        evals[e["env"]] = e
+    if not evals:
+        return None, f"{d.name}: no eval-*.json (unfinished or failed)"
+    return {"dir": d.name, "reward": reward_label(cfg["reward"]), "agent": cfg.get("agent", {}).get("name", "ppo"),
+            "seed": cfg["seed"], "wall_h": _wall_hours(d), "budget": cfg["budget"]["name"],
+            "frames": max(e.get("frames", 0) for e in evals.values()), "target_frames": _target_frames(d, cfg),
+            "evals": evals}, None
+
+
 def load_runs(sweep: Path) -> tuple[list[dict], list[str]]:
+    """Every run directory directly under `sweep` (its `scripted/` aside); `sweep` may also be one run directory."""
+    dirs = [sweep] if is_run(sweep) else sorted(
+        p for p in sweep.iterdir() if p.is_dir() and not p.name.startswith(".") and p.name != "scripted")
     runs, missing = [], []
-    for d in sorted(p for p in sweep.iterdir() if p.is_dir() and not p.name.startswith(".") and p.name != "scripted"):
-        cfg_path = d / ".hydra" / "config.yaml"
-        if not cfg_path.is_file():
-            missing.append(f"{d.name}: no .hydra/config.yaml")
-            continue
-        cfg = yaml.safe_load(cfg_path.read_text())
-        try:  # Hydra stores the config unresolved (`frames: ${env.paper.frames}` in the paper budgets)
-            cfg = OmegaConf.to_container(OmegaConf.create(cfg), resolve=True)
-        except Exception:  # noqa: BLE001 - an interpolation this script cannot resolve: keep the raw values
-            pass
-        evals = {}
-        for f in sorted(d.glob("eval-*.json")):
-            e = json.loads(f.read_text())
-            evals[e["env"]] = e
-        if not evals:
-            missing.append(f"{d.name}: no eval-*.json (unfinished or failed)")
-            continue
-        runs.append({"dir": d.name, "reward": reward_label(cfg["reward"]),
-                     "agent": cfg.get("agent", {}).get("name", "ppo"),
-                     "seed": cfg["seed"], "wall_h": _wall_hours(d),
-                     "budget": cfg["budget"]["name"], "frames": max(e.get("frames", 0) for e in evals.values()),
-                     "target_frames": _target_frames(d, cfg), "evals": evals})
+    for d in dirs:
+        run, why = load_run(d)
+        if run is None:
+            missing.append(why)
+        else:
+            runs.append(run)
     return runs, missing
 
 
@@ -311,17 +325,21 @@ def _fmt_aggregate(a: dict[str, float]) -> str:
 
 def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None) -> tuple[str, list[dict], dict]:
     """`sweeps`: one sweep directory, or several whose runs are pooled (each run then named `<sweep>/<run>`; the
-    scripted controller's row from the first that has one). `method_label`: the method column's format for learned
+    scripted controller's row from the first that has one, or from a directory named `scripted` among them); a run
+    directory among them adds that run alone (named `<its parent>/<run>`). `method_label`: the method column's format for learned
     rows, with {reward}, {agent}, {budget} and {frames_m} (default: `{reward}` for the paper's agent,
     `{reward} ({agent})` for others)."""
     sweeps = [sweeps] if isinstance(sweeps, Path) else list(sweeps)
     runs, missing = [], []
     for sweep in sweeps:
+        if sweep.name == "scripted":  # the scripted controller's evaluations, given directly
+            continue
         found, lacking = load_runs(sweep)
-        prefix = f"{sweep.name}/" if len(sweeps) > 1 else ""
+        prefix = f"{sweep.parent.name}/" if is_run(sweep) else f"{sweep.name}/" if len(sweeps) > 1 else ""
         runs += [{**r, "dir": prefix + r["dir"]} for r in found]
         missing += [prefix + m for m in lacking]
-    sweep = next((d for d in sweeps if (d / "scripted").is_dir()), sweeps[0])
+    scripted_dir = next((d for d in sweeps if d.name == "scripted"),
+                        next((d / "scripted" for d in sweeps if (d / "scripted").is_dir()), None))
     if kind == "table1":
         tols = sorted({t for r in runs for e in r["evals"].values() for t in e["tolerances"]}, reverse=True) \
             or [0.5, 0.2, 0.1, 0.07]
@@ -361,7 +379,7 @@ def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None)
                                  else "", "min": min(v) if v else "", "max": max(v) if v else "",
                                  **_aggregate_columns(a), "seeds": " ".join(map(str, seeds))})
     scripted = {}
-    for f in sorted((sweep / "scripted").glob("eval-*.json")) if (sweep / "scripted").is_dir() else []:
+    for f in sorted(scripted_dir.glob("eval-*.json")) if scripted_dir is not None else []:
         e = json.loads(f.read_text())
         scripted[e["env"]] = e
     if scripted:
@@ -840,7 +858,7 @@ def main() -> None:
     ap.add_argument("kind", choices=["table1", "table2", "segments", "windows", "evals", "resumes", "ablation",
                                      "frames_to", "adr"])
     ap.add_argument("sweep", type=Path, nargs="+", help="the sweep directory (frames_to, table1, table2: one or more, "
-                    "their runs pooled)")
+                    "their runs pooled; table1, table2 also take single run directories)")
     ap.add_argument("--out", type=Path, default=Path("experiments/results"))
     ap.add_argument("--label", default=None,
                     help="method name of learned rows, e.g. '{reward} (paper protocol, {frames_m})'; fields: reward, "

@@ -77,6 +77,27 @@ def test_table1_pools_sweeps_and_gives_the_floor_its_own_rows(tmp_path):
     assert {r["method"] for r in rows} >= {"clamp + floor", "clamp + floor (greedy)", "clamp", "baseline"}
 
 
+def test_table2_takes_single_run_directories_and_a_scripted_directory(tmp_path):
+    # the runs of one protocol spread over two result directories, with a variant beside them that is not a row
+    headline, learn = tmp_path / "gap_headline", tmp_path / "table2_learn"
+    picked = make_run(headline, "clamp", 0, {"gap": {"0.05": 0.9}, "gap_test": {"0.05": 0.3}})
+    make_run(headline, "baseline", 7, {"gap": {"0.05": 0.5}, "gap_test": {"0.05": 0.5}})  # not passed: not pooled
+    make_run(learn, "clamp", 1, {"gap": {"0.05": 0.7}, "gap_test": {"0.05": 0.5}})
+    make_run(learn, "baseline", 0, {"gap": {"0.05": 0.0}, "gap_test": {"0.05": 0.1}})
+    scripted = tmp_path / "elsewhere" / "scripted"
+    scripted.mkdir(parents=True)
+    for env, rate in (("gap", 1.0), ("gap_test", 0.9)):
+        (scripted / f"eval-{env}.json").write_text(json.dumps(
+            {"env": env, "episodes": 10, "tolerances": [0.05],
+             "results": {"scripted": {"0.05": _summary(rate)}}}))
+    md, rows, info = tables.build("table2", [picked, learn, scripted])
+    assert "| clamp | 80% ± 14 | 40% ± 14 | 2 |" in md
+    assert "| baseline | 0% | 10% | 1 |" in md  # gap_headline's baseline-s7 was not among the arguments
+    assert "| gap_headline/clamp-s0 | 0 |" in md and "| table2_learn/clamp-s1 | 1 |" in md
+    assert "| scripted | 100% | 90% | – |" in md
+    assert not any("scripted" in m for m in info["missing"])
+
+
 def test_seed_aggregate_iqm_trims_the_outer_quarters():
     a = tables.seed_aggregate([0.0, 0.5, 0.6, 1.0], reps=2000)
     assert a["mean"] == pytest.approx(0.525) and a["iqm"] == pytest.approx(0.55)  # the middle two runs
