@@ -79,6 +79,27 @@ def test_metrics_csv_writes_floats_that_give_back_every_float32(tmp_path):
     assert (tmp_path / "metrics.csv").read_text().splitlines() == text[:2]
 
 
+def test_metrics_csv_keeps_the_columns_a_continued_run_adds(tmp_path):
+    """A fork or resume whose config logs more columns than the file it continues (a new curriculum term's value)
+    widens the header once; the earlier rows get empty cells, nothing already written changes."""
+    import csv
+
+    from wbc.runlog import MetricsCSV
+
+    path = tmp_path / "metrics.csv"
+    out = MetricsCSV(path)
+    for i in (1, 2):
+        out.write({"iteration": i, "frames": 2048 * i, "adr/tolerance": 0.5})
+    cont = MetricsCSV(path, resume_iteration=2)  # as a fork continues the source's copied curves
+    cont.write({"iteration": 3, "frames": 6144, "adr/tolerance": 0.05, "curriculum/width_lo": 0.34125})
+    cont.write({"iteration": 4, "frames": 8192, "adr/tolerance": 0.05, "curriculum/width_lo": 0.3325})
+    rows = list(csv.DictReader(open(path)))
+    assert list(rows[0]) == ["iteration", "frames", "adr/tolerance", "curriculum/width_lo"]
+    assert [r["curriculum/width_lo"] for r in rows] == ["", "", "0.34125", "0.3325"]
+    assert [r["frames"] for r in rows] == ["2048", "4096", "6144", "8192"]
+    assert not path.with_name("metrics.csv.tmp").exists()
+
+
 def test_checkpoint_file_takes_a_path_or_a_name_in_the_run(tmp_path):
     from wbc.runlog import checkpoint_file
 

@@ -272,6 +272,8 @@ class MetricsCSV:
         new = self.fields is None
         if new:
             self.fields = list(row)
+        elif any(k not in self.fields for k in row):
+            self._widen([k for k in row if k not in self.fields])
         with open(self.path, "a", newline="") as f:
             w = csv.DictWriter(f, fieldnames=self.fields, extrasaction="ignore")
             if new:
@@ -279,6 +281,23 @@ class MetricsCSV:
             w.writerow({k: _fmt(row.get(k)) for k in self.fields})
             f.flush()
             os.fsync(f.fileno())
+
+
+    def _widen(self, keys: list[str]) -> None:
+        """A row with columns the file lacks (a fork or resume whose config logs more, e.g. a new curriculum term):
+        the file is rewritten once with them appended to the header, empty in the earlier rows (via a temporary
+        file and a rename, so a kill leaves the old file or the new one, never a mix)."""
+        self.fields = [*self.fields, *keys]
+        with open(self.path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with open(tmp, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=self.fields)
+            w.writeheader()
+            w.writerows(rows)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.path)
 
 
 def _fmt(v: Any) -> Any:
