@@ -170,3 +170,33 @@ def test_randomised_tunnels_draw_layouts_around_both_gap_envs():
         v = np.array([f[name] for f in feats])
         assert v.min() >= lo - 1e-9 and v.max() <= hi + 1e-9, name
         assert v.min() < lo + 0.1 * (hi - lo) and v.max() > hi - 0.1 * (hi - lo), name
+
+
+def test_gap_widen_grows_gap_env_train_into_gap_random_by_the_success_rule():
+    """+experiment=gap_widen (beyond the paper): eight `levels` terms, one per range end, start at Gap-env-train's
+    layout, end at env=gap_random's ranges, decide together, and every intermediate layout rule is a valid one."""
+    from wbc.envs.config import WBCEnvCfg
+
+    cfg = make(["+experiment=gap_widen", "fork=x"])
+    assert schema.check(cfg) is None
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    terms = schema.curriculum_terms(cfg)
+    rnd = OmegaConf.to_container(make(["env=gap_random"]), resolve=True)["env"]["scene"]
+    assert len(terms) == 8 and {t["kind"] for t in terms.values()} == {"levels"}
+    assert len({(t["steps"], t["advance_at"], t["retreat_at"], t["window"], t["update_every"])
+                for t in terms.values()}) == 1  # one decision for all
+    env = WBCEnvCfg.from_config(plain["env"], plain["reward"])
+    train_depth = (0.665, 0.755)  # Gap-env-train's goal rule 0.195 + U(0.1, 0.19) m, as depths from the mouth
+    for t in terms.values():
+        field, end = t["param"].split(".")[1], int(t["param"].split(".")[2])
+        assert env.param(t["param"]) == pytest.approx(t["start"]), t["param"]
+        assert t["end"] == pytest.approx(rnd[field][end]), t["param"]
+        if field == "goal_depth_m":
+            assert t["start"] == pytest.approx(train_depth[end])
+    assert (plain["adr"]["enabled"], plain["adr"]["tolerance_start_m"]) == (False, 0.05)
+    assert plain["evaluation"]["envs"] == ["gap", "gap_test"] and plain["budget"]["frames"] == 17_000_000
+    for k in range(1, 9):  # the layout rule at every level the eight terms step through together
+        for t in terms.values():
+            env = env.with_param(t["param"], t["start"] + (t["end"] - t["start"]) * k / 8)
+    for field in ("tunnel_width_m", "tunnel_length_m", "goal_depth_m", "goal_lateral_m"):
+        assert tuple(getattr(env.scene_params, field)) == pytest.approx(tuple(rnd[field])), field
