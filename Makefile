@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # TEST_WORKERS=0 runs the suite in this process
 TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); echo $$(( n < 8 ? n : 8 )))
 
-.PHONY: help install test test-all run train scripted bench time-to-result learn-check table1 table1-learn table2 tables plots paper-protocol \
+.PHONY: help install test test-all run train scripted bench time-to-result learn-check table1 table1-learn table2 table2-learn tables plots paper-protocol \
 	paper-protocol-report clean
 
 help:  ## list targets
@@ -97,6 +97,17 @@ table1-learn: $(STAMP)  ## Table I with the agent that learns Corridor-env (days
 		eval_env=corridor tolerances=[0.5,0.2,0.1,0.07] episodes=100 out=$(RESULTS)/table1_floor/scripted/eval-corridor.json
 	$(PY) experiments/tables.py table1 $(T1) --out $(RESULTS) --name table1_learn --label '{reward} (learn, {frames_m})'
 	$(PY) experiments/plots.py $(T1) --out $(RESULTS) --name table1_learn_floor --paper-marks
+
+# ---- Table II under protocol=learn (issue 24): the headline command for both rewards x 3 seeds at equal frames (the
+# protocol's 12M cap; conf/experiment/table2_learn.yaml), one run per core, hours per run, resumable (rerun the
+# target). Each run evaluates itself at the end (200 episodes per cell); the scripted row is added once.
+T2 = $(RESULTS)/table2_learn
+
+table2-learn: $(STAMP)  ## Table II with the agent that learns Gap-env (hours per run on 2 cores, resumable), table
+	$(PY) -m wbc.run +experiment=table2_learn $(T1_ARGS)
+	@for e in gap gap_test; do test -f $(T2)/scripted/eval-$$e.json || $(PY) -m wbc.evaluate policy=scripted \
+		eval_env=$$e tolerances=[0.05] episodes=100 out=$(T2)/scripted/eval-$$e.json || exit 1; done
+	$(PY) experiments/tables.py table2 $(T2) --out $(RESULTS) --name table2_learn --label '{reward} (learn, {frames_m})'
 
 # ---- issue 11: the paper's protocol at its frame count (Gap-env, 30M frames, tolerance ADR only; hours, resumable).
 # `make paper-protocol reward=baseline` starts or continues (resume=auto) that reward's run in $(PP)/<reward>-s0 and

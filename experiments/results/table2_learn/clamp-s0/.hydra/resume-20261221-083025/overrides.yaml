@@ -1,0 +1,5 @@
+- resume=experiments/results/gap_headline/clamp-s0-kl3e-3
+- budget.eval_episodes=200
+- progress=false
+- budget.learner_threads=1
+- evaluation.workers=1
