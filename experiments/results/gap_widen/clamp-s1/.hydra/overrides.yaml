@@ -1,0 +1,6 @@
+- +experiment=gap_widen
+- fork=experiments/results/gap_headline/clamp-s1
+- seed=1
+- progress=false
+- budget.learner_threads=1
+- evaluation.workers=1

@@ -1,0 +1,7 @@
+- reward=baseline
+- env=gap
+- seed=1
+- budget.eval_episodes=200
+- progress=false
+- budget.learner_threads=1
+- evaluation.workers=1
