@@ -1,0 +1,4 @@
+- resume=experiments/results/gap_widen/clamp-s1
+- progress=false
+- budget.learner_threads=1
+- evaluation.workers=1
