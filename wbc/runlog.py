@@ -259,12 +259,7 @@ class MetricsCSV:
             if torn:
                 self.notes.append(f"{path.name}: dropped {torn} torn or foreign row(s) (wrong number of cells or a "
                                   f"{key} that is not a number)")
-            tmp = path.with_name(path.name + ".tmp")
-            with open(tmp, "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=self.fields)
-                w.writeheader()
-                w.writerows(rows)
-            os.replace(tmp, path)
+            self._rewrite(rows)
         elif path.exists():
             path.unlink()
 
@@ -290,6 +285,10 @@ class MetricsCSV:
         self.fields = [*self.fields, *keys]
         with open(self.path, newline="") as f:
             rows = list(csv.DictReader(f))
+        self._rewrite(rows)
+
+    def _rewrite(self, rows: list[dict]) -> None:
+        """The file as `rows` under the current header, written to a temporary file and renamed over it."""
         tmp = self.path.with_name(self.path.name + ".tmp")
         with open(tmp, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=self.fields)
