@@ -326,9 +326,9 @@ def _fmt_aggregate(a: dict[str, float]) -> str:
 def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None) -> tuple[str, list[dict], dict]:
     """`sweeps`: one sweep directory, or several whose runs are pooled (each run then named `<sweep>/<run>`; the
     scripted controller's row from the first that has one, or from a directory named `scripted` among them); a run
-    directory among them adds that run alone (named `<its parent>/<run>`). `method_label`: the method column's format for learned
-    rows, with {reward}, {agent}, {budget} and {frames_m} (default: `{reward}` for the paper's agent,
-    `{reward} ({agent})` for others)."""
+    directory among them adds that run alone (named `<its parent>/<run>`). `method_label`: the method column's
+    format for learned rows, with {reward}, {agent}, {budget} and {frames_m} (default: `{reward}` for the paper's
+    agent, `{reward} ({agent})` for others)."""
     sweeps = [sweeps] if isinstance(sweeps, Path) else list(sweeps)
     runs, missing = [], []
     for sweep in sweeps:

@@ -267,8 +267,8 @@ class MetricsCSV:
         new = self.fields is None
         if new:
             self.fields = list(row)
-        elif any(k not in self.fields for k in row):
-            self._widen([k for k in row if k not in self.fields])
+        elif extra := [k for k in row if k not in self.fields]:
+            self._widen(extra)
         with open(self.path, "a", newline="") as f:
             w = csv.DictWriter(f, fieldnames=self.fields, extrasaction="ignore")
             if new:
@@ -276,7 +276,6 @@ class MetricsCSV:
             w.writerow({k: _fmt(row.get(k)) for k in self.fields})
             f.flush()
             os.fsync(f.fileno())
-
 
     def _widen(self, keys: list[str]) -> None:
         """A row with columns the file lacks (a fork or resume whose config logs more, e.g. a new curriculum term):
