@@ -80,8 +80,10 @@ def is_run(d: Path) -> bool:
     return (d / ".hydra" / "config.yaml").is_file()
 
 
-def load_run(d: Path) -> tuple[dict | None, str | None]:
-    """One run directory -> (its row's data, None), or (None, why it gives no row)."""
+def load_run(d: Path, variant: str = "") -> tuple[dict | None, str | None]:
+    """One run directory -> (its row's data, None), or (None, why it gives no row). Its evaluations are the files
+    `eval-<env>.json` (`variant` "") or `eval-<env>-<variant>.json` (`selected`: `wbc.select`'s report of the
+    checkpoint it chose); other evaluations beside them (a binned or one-factor file) are not the row's."""
     cfg_path = d / ".hydra" / "config.yaml"
     if not cfg_path.is_file():
         return None, f"{d.name}: no .hydra/config.yaml"
@@ -91,24 +93,27 @@ def load_run(d: Path) -> tuple[dict | None, str | None]:
     except Exception:  # noqa: BLE001 - an interpolation this script cannot resolve: keep the raw values
         pass
     evals = {}
-    for f in sorted(d.glob("eval-*.json")):
+    suffix = f"-{variant}" if variant else ""
+    for f in sorted(d.glob("eval*.json")):
         e = json.loads(f.read_text())
-        evals[e["env"]] = e
+        if f.name == f"eval-{e['env']}{suffix}.json" or (not variant and f.name == "eval.json"):
+            evals[e["env"]] = e
     if not evals:
-        return None, f"{d.name}: no eval-*.json (unfinished or failed)"
+        return None, f"{d.name}: no eval-<env>{suffix}.json (unfinished, failed or not selected)"
     return {"dir": d.name, "reward": reward_label(cfg["reward"]), "agent": cfg.get("agent", {}).get("name", "ppo"),
             "seed": cfg["seed"], "wall_h": _wall_hours(d), "budget": cfg["budget"]["name"],
             "frames": max(e.get("frames", 0) for e in evals.values()), "target_frames": _target_frames(d, cfg),
             "evals": evals}, None
 
 
-def load_runs(sweep: Path) -> tuple[list[dict], list[str]]:
-    """Every run directory directly under `sweep` (its `scripted/` aside); `sweep` may also be one run directory."""
+def load_runs(sweep: Path, variant: str = "") -> tuple[list[dict], list[str]]:
+    """Every run directory directly under `sweep` (its `scripted/` aside); `sweep` may also be one run directory;
+    `variant`: as in `load_run`."""
     dirs = [sweep] if is_run(sweep) else sorted(
         p for p in sweep.iterdir() if p.is_dir() and not p.name.startswith(".") and p.name != "scripted")
     runs, missing = [], []
     for d in dirs:
-        run, why = load_run(d)
+        run, why = load_run(d, variant)
         if run is None:
             missing.append(why)
         else:
@@ -323,18 +328,19 @@ def _fmt_aggregate(a: dict[str, float]) -> str:
             f"IQM {100 * a['iqm']:.0f}% [{100 * a['iqm_ci95'][0]:.0f}, {100 * a['iqm_ci95'][1]:.0f}]")
 
 
-def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None) -> tuple[str, list[dict], dict]:
+def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None,
+          variant: str = "") -> tuple[str, list[dict], dict]:
     """`sweeps`: one sweep directory, or several whose runs are pooled (each run then named `<sweep>/<run>`; the
     scripted controller's row from the first that has one, or from a directory named `scripted` among them); a run
     directory among them adds that run alone (named `<its parent>/<run>`). `method_label`: the method column's
     format for learned rows, with {reward}, {agent}, {budget} and {frames_m} (default: `{reward}` for the paper's
-    agent, `{reward} ({agent})` for others)."""
+    agent, `{reward} ({agent})` for others). `variant`: which of a run's evaluations make its row (`load_run`)."""
     sweeps = [sweeps] if isinstance(sweeps, Path) else list(sweeps)
     runs, missing = [], []
     for sweep in sweeps:
         if sweep.name == "scripted":  # the scripted controller's evaluations, given directly
             continue
-        found, lacking = load_runs(sweep)
+        found, lacking = load_runs(sweep, variant)
         prefix = f"{sweep.parent.name}/" if is_run(sweep) else f"{sweep.name}/" if len(sweeps) > 1 else ""
         runs += [{**r, "dir": prefix + r["dir"]} for r in found]
         missing += [prefix + m for m in lacking]
@@ -863,6 +869,9 @@ def main() -> None:
     ap.add_argument("--label", default=None,
                     help="method name of learned rows, e.g. '{reward} (paper protocol, {frames_m})'; fields: reward, "
                          "agent, budget, frames_m")
+    ap.add_argument("--evals", choices=["final", "selected"], default="final",
+                    help="table1, table2: each run's eval-<env>.json (the checkpoint training ended with) or "
+                         "eval-<env>-selected.json (the one `python -m wbc.select` chose on validation episodes)")
     ap.add_argument("--name", default=None, help="output file stem (default: <kind>_<budget or directory name>)")
     ap.add_argument("--step", type=float, default=None,
                     help="windows: frames per window (default 3e6); resumes: frames each side (default 3e5)")
@@ -913,7 +922,7 @@ def main() -> None:
             ap.error(f"no run under {where} has {lacking}")
         name = f"{args.kind}_{stem}"
     else:
-        md, rows, info = build(args.kind, args.sweep, args.label)
+        md, rows, info = build(args.kind, args.sweep, args.label, "" if args.evals == "final" else args.evals)
         name = f"{args.kind}_{'-'.join(info['budgets'])}"
     if args.name is not None:
         name = args.name

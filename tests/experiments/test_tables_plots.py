@@ -98,6 +98,23 @@ def test_table2_takes_single_run_directories_and_a_scripted_directory(tmp_path):
     assert not any("scripted" in m for m in info["missing"])
 
 
+def test_table2_reads_the_selected_checkpoints_evaluations_only_when_asked(tmp_path):
+    sweep = tmp_path / "sweep"
+    for seed, final, chosen in ((0, 0.2, 0.8), (1, 0.4, 0.6)):
+        d = make_run(sweep, "clamp", seed, {"gap": {"0.05": final}, "gap_test": {"0.05": final}})
+        for env in ("gap", "gap_test"):  # wbc.select's report, and a binned evaluation that is no row's
+            for name, rate in ((f"eval-{env}-selected.json", chosen), (f"eval-{env}-bins.json", 0.0)):
+                (d / name).write_text(json.dumps({"env": env, "frames": 2048, "episodes": 10, "tolerances": [0.05],
+                                                  "results": {"sampled": {"0.05": _summary(rate)}}}))
+    md, _, _ = tables.build("table2", sweep)
+    assert "| clamp | 30% ± 14 | 30% ± 14 | 2 |" in md  # the final checkpoints; the binned files ignored
+    md, _, info = tables.build("table2", sweep, variant="selected")
+    assert "| clamp | 70% ± 14 | 70% ± 14 | 2 |" in md
+    make_run(sweep, "baseline", 0, {"gap": {"0.05": 0.5}})  # never selected: no row, and said so
+    _, _, info = tables.build("table2", sweep, variant="selected")
+    assert any("baseline-s0" in m and "selected" in m for m in info["missing"])
+
+
 def test_seed_aggregate_iqm_trims_the_outer_quarters():
     a = tables.seed_aggregate([0.0, 0.5, 0.6, 1.0], reps=2000)
     assert a["mean"] == pytest.approx(0.525) and a["iqm"] == pytest.approx(0.55)  # the middle two runs
