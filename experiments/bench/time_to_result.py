@@ -112,10 +112,13 @@ def train_success(run_dir: Path, after_frame: int = 0) -> float | None:
     return sum(at_final) / len(at_final) if at_final else None
 
 
-# the speed benchmarks of `--with-speed-rows`: (name, script, arguments); each writes experiments/bench/<name>.json
+# the speed benchmarks of `--with-speed-rows`: (name, script, arguments); each writes experiments/bench/<name>.json.
+# The batched-env rows time 600 steps per sim (after 20 untimed): random-action episodes last hundreds of steps, and
+# the Corridor / Gap ratio depends on the window (beside a training, 2026-12-24: 0.73-0.77x over 62 steps per sim,
+# 0.83-0.93x over 600-1,500), so the window is about as long as a random-action episode
 SPEED_ROWS = (("wbc_vs_sb3", "wbc_vs_sb3.py", ()), ("env_step", "env_step.py", ()),
               ("train_throughput_s16", "train_throughput.py",
-               ("--sims", "16", "--layouts", "1x16", "--skip-e2e", "--rounds", "5", "--env-steps", "3000")))
+               ("--sims", "16", "--layouts", "1x16", "--skip-e2e", "--rounds", "5", "--env-steps", "9600")))
 
 
 def speed_rows() -> dict:

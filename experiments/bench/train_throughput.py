@@ -78,18 +78,25 @@ def env_single(env_id: str, steps: int, seed: int = 0) -> float:
     return steps / dt
 
 
-def env_batched(env_id: str, sims: int, steps: int, seed: int = 0) -> float:
-    """Sim-steps/s of `sims` sims stepped as one SimBatch (random actions, finished sims reset)."""
+def env_batched(env_id: str, sims: int, steps: int, seed: int = 0, warmup: int = 20) -> float:
+    """Sim-steps/s of `sims` sims stepped as one SimBatch (random actions, finished sims reset), timed after
+    `warmup` untimed steps: the first steps of a process load compiled kernels and fill caches (a Corridor-env
+    batch measured first in its process read 0.25x of Gap-env's over 62 steps, 0.73-0.77x in the next rounds)."""
     envs = [gym.make(env_id, disable_env_checker=True).unwrapped for _ in range(sims)]
     batch = SimBatch(envs)
     rng = np.random.default_rng(seed)
     for i, e in enumerate(envs):
         e.reset(seed=seed + i)
+
+    def run(k: int) -> None:
+        for _ in range(k):
+            _, _, te, tr, _ = batch.step(rng.integers(0, 5, (sims, 5)))
+            for i in np.flatnonzero(te | tr):
+                envs[i].reset()
+
+    run(warmup)
     t = time.perf_counter()
-    for _ in range(steps):
-        _, _, te, tr, _ = batch.step(rng.integers(0, 5, (sims, 5)))
-        for i in np.flatnonzero(te | tr):
-            envs[i].reset()
+    run(steps)
     dt = time.perf_counter() - t
     for e in envs:
         e.close()
