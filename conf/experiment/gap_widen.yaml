@@ -43,6 +43,8 @@ budget:
   frames: 17000000
   eval_episodes: 200
 resume: auto
+checkpoint_every: 122     # a numbered checkpoint every ~250k frames, all kept: candidates for `python -m wbc.select`
+checkpoint_keep: 0        # (val_envs=[gap,gap_random]; docs/training.md)
 logger:
   wandb: false
 evaluation:

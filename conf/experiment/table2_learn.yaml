@@ -14,6 +14,8 @@ defaults:
   - override /protocol: learn
 
 resume: auto
+checkpoint_every: 122     # a numbered checkpoint every ~250k frames, all kept: candidates for `python -m wbc.select`
+checkpoint_keep: 0        # (val_envs=[gap]; docs/training.md)
 budget:
   eval_episodes: 200
 logger:
