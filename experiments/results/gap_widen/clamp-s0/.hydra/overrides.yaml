@@ -1,0 +1,8 @@
+- +experiment=gap_widen
+- fork=experiments/results/table2_learn/clamp-s0
+- seed=0
+- progress=false
+- budget.learner_threads=1
+- evaluation.workers=1
+- checkpoint_every=122
+- checkpoint_keep=0
