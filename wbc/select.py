@@ -140,6 +140,7 @@ def main(cfg: DictConfig) -> dict:
         old = json.loads(record.read_text())
         if old.get("settings") == settings:
             done = {(c["checkpoint"], c["iteration"]): c for c in old["candidates"]}
+    val_sims = {name: eval_env_cfg(env, reward_cfg) for name, env in val_envs.items()}
     t = time.perf_counter()
     scored = []
     for path, meta in found:
@@ -147,8 +148,8 @@ def main(cfg: DictConfig) -> dict:
         if key not in done:
             val = {}
             for name, env in val_envs.items():
-                res = evaluate(env["id"], eval_env_cfg(env, reward_cfg), [cfg.tolerance_m], cfg.val_episodes,
-                               cfg.val_seed, ["sampled"], str(path), cfg.workers)["sampled"][tol]
+                res = evaluate(env["id"], val_sims[name], [cfg.tolerance_m], cfg.val_episodes, cfg.val_seed,
+                               ["sampled"], str(path), cfg.workers)["sampled"][tol]
                 val[name] = {k: res[k] for k in ("episodes", "successes", "success_rate", "wilson95", "terminations")}
             done[key] = {"checkpoint": path.name, **meta, "val": val}
         scored.append(done[key])
