@@ -15,7 +15,10 @@ start to exit. Measure alone on the machine: a training beside it halves what it
 
 JSON: {"cpu", "machine", "protocol", "seeds": [{"seed", "minutes", "frames", "final_tolerance", "train_success",
 "stage1": {...}, "stage2": {...}}], "median_minutes"} (one-run: "run" instead of the stages); `train_success` is the
-success of the last 10 % of the (last stage's) training episodes at the final tolerance. The JSON is rewritten after
+success of the last 10 % of the (last stage's) training episodes at the final tolerance; `frames_to_50_at_0.5` and
+`frames_to_90_at_0.5` (the issue's sample-efficiency measure) are the frames at which the success over the last
+`--window` episodes at the start tolerance first reached 50 % and 90 % (None: never), and one-run's `take_off_frame`
+is the first iteration after its trigger fired. The JSON is rewritten after
 the speed rows and after every seed, so a stopped run keeps what it measured. `--with-speed-rows` also runs
 `wbc_vs_sb3.py`, `env_step.py` and `train_throughput.py`'s batched-env rows (16 sims, one core) first and stores their
 JSON under "speed", with the issue's ratios under "speed"/"ratios" (`speed_ratios`), so that one command gives every
@@ -39,6 +42,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 EXIT_INTERRUPTED = 75  # wbc.run's exit code after a clean SIGTERM stop
 FINAL_TOLERANCE_M = 0.05
+START_TOLERANCE_M = 0.5
 
 
 def episodes(run_dir: Path) -> list[tuple[int, bool, float]]:
@@ -99,6 +103,35 @@ def run_stage(args: list[str], run_dir: Path, window: int, success: float, toler
     frames, tolerance = last_iteration(run_dir)
     return {"run_dir": str(run_dir), "minutes": minutes, "goal_met": met, "frames": frames,
             "episodes": len(episodes(run_dir)), "final_tolerance": tolerance}
+
+
+def frames_to_at_start(run_dir: Path, window: int, levels: tuple[float, ...] = (0.5, 0.9)) -> dict:
+    """The issue's sample-efficiency measure: the frame at which the success over the last `window` training episodes
+    at the start tolerance (0.5 m, before the tolerance ADR moved) first reaches each level; None if it never did."""
+    eps = [e for e in episodes(run_dir) if e[2] >= START_TOLERANCE_M - 1e-9]
+    ok = [s for _, s, _ in eps]
+    out: dict = {}
+    for level in levels:
+        hit, total = None, 0
+        for i, v in enumerate(ok):
+            total += v - (ok[i - window] if i >= window else 0)
+            if i + 1 >= window and total / window >= level:
+                hit = eps[i][0]
+                break
+        out[f"frames_to_{round(level * 100)}_at_0.5"] = hit
+    return out
+
+
+def take_off_frame(run_dir: Path) -> int | None:
+    """The frame of the first iteration after `take_off` fired (metrics.csv's `curriculum/take_off`), if it did."""
+    path = run_dir / "metrics.csv"
+    if not path.is_file():
+        return None
+    with path.open(newline="") as f:
+        for r in csv.DictReader(f):
+            if (r.get("frames") or "").isdigit() and float(r.get("curriculum/take_off") or 0) > 0:
+                return int(r["frames"])
+    return None
 
 
 def train_success(run_dir: Path, after_frame: int = 0) -> float | None:
@@ -192,7 +225,8 @@ def main() -> None:
                             base / "run", args.window, args.final_success, FINAL_TOLERANCE_M, args.poll_s)
             row = {"seed": seed, "minutes": run["minutes"], "frames": run["frames"],
                    "final_tolerance": run["final_tolerance"], "train_success": train_success(base / "run"),
-                   "reached": run["goal_met"], "run": run}
+                   "reached": run["goal_met"], **frames_to_at_start(base / "run", args.window),
+                   "take_off_frame": take_off_frame(base / "run"), "run": run}
             print(json.dumps({k: v for k, v in row.items() if k != "run"}), flush=True)
             seeds.append(row)
             write(payload, seeds)
@@ -207,7 +241,8 @@ def main() -> None:
         row = {"seed": seed, "minutes": s1["minutes"] + s2["minutes"], "frames": s2["frames"],
                "final_tolerance": s2["final_tolerance"],
                "train_success": train_success(base / "stage2", after_frame=s1["frames"]),
-               "reached": s1["goal_met"] and s2["goal_met"], "stage1": s1, "stage2": s2}
+               "reached": s1["goal_met"] and s2["goal_met"], **frames_to_at_start(base / "stage1", args.window),
+               "stage1": s1, "stage2": s2}
         print(json.dumps({k: v for k, v in row.items() if not k.startswith("stage")}), flush=True)
         seeds.append(row)
         write(payload, seeds)

@@ -40,6 +40,18 @@ def test_goals_judge_the_last_window_and_the_tolerance(tmp_path):
     assert ttr.train_success(tmp_path, after_frame=10_000) is None
 
 
+def test_frames_to_levels_count_only_the_start_tolerance(tmp_path):
+    # 100 failures, then successes at 0.5 m from frame 100; then 0.3 m episodes (the ADR moved), all successes
+    rows = [(i, i >= 100, 0.5) for i in range(200)] + [(200 + i, True, 0.3) for i in range(100)]
+    _write_episodes(tmp_path, rows)
+    got = ttr.frames_to_at_start(tmp_path, 100, levels=(0.5, 0.9, 1.0))
+    # the window of 100 reaches 50 % at the 150th episode (frame 149), 90 % at frame 189, 100 % at frame 199;
+    # the 0.3 m episodes do not count, so a higher level than the 0.5 m episodes reached stays None
+    assert got == {"frames_to_50_at_0.5": 149, "frames_to_90_at_0.5": 189, "frames_to_100_at_0.5": 199}
+    assert ttr.frames_to_at_start(tmp_path, 300) == {"frames_to_50_at_0.5": None, "frames_to_90_at_0.5": None}
+    assert ttr.take_off_frame(tmp_path) is None  # no metrics.csv
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("protocol", ["two-runs", "one-run"])
 def test_the_protocol_runs_and_the_json_is_written(tmp_path, protocol):
