@@ -45,9 +45,9 @@ scripted: $(STAMP)  ## scripted controller, 100 episodes per env (the issue's so
 	$(PY) -m wbc.evaluate policy=scripted eval_env=corridor tolerances=[0.1] episodes=100 \
 		out=outputs/scripted/eval-corridor.json
 
-time-to-result: $(STAMP)  ## minutes from scratch to Gap-env clamp at 0.05 m (2 seeds, hours; alone on the machine) + speed rows
+time-to-result: $(STAMP)  ## minutes from scratch to Gap-env clamp at 0.05 m (2 seeds at once, one core each, ~1-2 h; nothing else running) + speed rows
 	$(PY) -m pip install -q -e ".[sb3]"
-	$(PY) experiments/bench/time_to_result.py --with-speed-rows
+	$(PY) experiments/bench/time_to_result.py --with-speed-rows --parallel 2
 
 bench: $(STAMP)  ## env and training throughput benchmarks (print tables, write experiments/bench/*.json)
 	$(PY) experiments/bench/env_step.py

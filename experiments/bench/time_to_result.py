@@ -1,6 +1,7 @@
 """Minutes to the Gap-env result: the clamp two-stage protocol from scratch to 0.05 m, per seed, timed.
 
     python experiments/bench/time_to_result.py [--seeds 0 1] [--protocol one-run|two-runs] [--with-speed-rows]
+        [--parallel 2]
 
 `--protocol one-run` (default): the command a user runs, `python -m wbc.run env=gap reward=clamp seed=N`
 (`protocol=learn`: both stages in one run, switched by its `take_off` trigger), stopped once the last `--window`
@@ -11,7 +12,10 @@ finished training episodes succeed >= `--stage1-success` (90 %); stage 2 (`+expe
 stage 1) runs the tolerance ADR until the last `--window` episodes were all at 0.05 m and succeed >= `--final-success`
 (80 %). Each stage is a `wbc.run` process in `--runs-dir`, watched through its `episodes.csv` and stopped with SIGTERM
 (it checkpoints and exits 75) when its goal is met, or at its frame cap. Minutes are wall time of both processes,
-start to exit. Measure alone on the machine: a training beside it halves what it gets.
+start to exit. Measure alone on the machine: a training beside it halves what it gets. A run of the default budget
+takes one core (`torch_threads: 1`, no `budget.learner_threads`), so `--parallel 2` trains two seeds at once, each
+pinned to its own core with one learner thread: two seeds in the time of one on a 2-core machine. Each row then
+names its `core`; compare its frames/s with the speed rows' `wbc_ppo_fast` (alone) to see what the neighbour cost.
 
 JSON: {"cpu", "machine", "protocol", "seeds": [{"seed", "minutes", "frames", "final_tolerance", "train_success",
 "stage1": {...}, "stage2": {...}}], "median_minutes"} (one-run: "run" instead of the stages); `train_success` is the
@@ -35,7 +39,10 @@ import signal
 import statistics
 import subprocess
 import sys
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -81,13 +88,15 @@ def goal_met(eps: list[tuple[int, bool, float]], window: int, success: float, to
 
 
 def run_stage(args: list[str], run_dir: Path, window: int, success: float, tolerance: float | None,
-              poll_s: float) -> dict:
-    """Start `python -m wbc.run <args>`, stop it when the goal is met; its timing and outcome."""
+              poll_s: float, core: int | None = None) -> dict:
+    """Start `python -m wbc.run <args>` (on CPU `core` only, if given), stop it when the goal is met; its timing and
+    outcome."""
     cmd = [sys.executable, "-m", "wbc.run", *args, f"hydra.run.dir={run_dir}", "progress=false", "logger=csv",
            "evaluation.envs=[]"]
     t0 = time.perf_counter()
     log = (run_dir.parent / f"{run_dir.name}.out").open("w")
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    pin = None if core is None else (lambda: os.sched_setaffinity(0, {core}))
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, preexec_fn=pin)
     met = False
     while proc.poll() is None:
         time.sleep(poll_s)
@@ -182,6 +191,38 @@ def speed_ratios(rows: dict) -> dict:
             "e2e_prefetch_over_gap_batched_16": fps["wbc_ppo_fast_prefetch"] / gap}
 
 
+def run_seed(args: argparse.Namespace, one_run: list[str], seed: int, core: int | None) -> dict:
+    """One seed from scratch under `args.protocol`: its row of the JSON. `core`: pin its processes to that CPU
+    (`--parallel`), with one thread for the learner as for the collector."""
+    base = args.runs_dir / f"s{seed}"
+    base.mkdir(parents=True, exist_ok=False)  # a fresh directory: the figures are from scratch
+    pin = [] if core is None else ["torch_threads=1", "budget.learner_threads=1"]
+    stage = partial(run_stage, window=args.window, poll_s=args.poll_s, core=core)
+    if args.protocol == "one-run":
+        run = stage([*one_run, f"seed={seed}", f"budget.frames={args.stage2_frames}", *pin, *args.extra],
+                    base / "run", success=args.final_success, tolerance=FINAL_TOLERANCE_M)
+        row = {"seed": seed, "core": core, "minutes": run["minutes"], "frames": run["frames"],
+               "final_tolerance": run["final_tolerance"], "train_success": train_success(base / "run"),
+               "reached": run["goal_met"], **frames_to_at_start(base / "run", args.window),
+               "take_off_frame": take_off_frame(base / "run"), "run": run}
+        print(json.dumps({k: v for k, v in row.items() if k != "run"}), flush=True)
+        return row
+    s1 = stage(["protocol=paper", "agent=ppo_fast", "env=gap", "reward=clamp", "adr=fixed", "budget=compare",
+                f"seed={seed}", f"budget.frames={args.stage1_frames}", *pin, *args.extra], base / "stage1",
+               success=args.stage1_success, tolerance=None)
+    # the fork continues stage 1's frame count (and copies its CSVs): stage 2's budget and frames are totals
+    s2 = stage(["+experiment=gap_adr_finetune", f"fork={base / 'stage1'}", f"seed={seed}",
+                f"budget.frames={s1['frames'] + args.stage2_frames}", *pin, *args.extra], base / "stage2",
+               success=args.final_success, tolerance=FINAL_TOLERANCE_M)
+    row = {"seed": seed, "core": core, "minutes": s1["minutes"] + s2["minutes"], "frames": s2["frames"],
+           "final_tolerance": s2["final_tolerance"],
+           "train_success": train_success(base / "stage2", after_frame=s1["frames"]),
+           "reached": s1["goal_met"] and s2["goal_met"], **frames_to_at_start(base / "stage1", args.window),
+           "stage1": s1, "stage2": s2}
+    print(json.dumps({k: v for k, v in row.items() if not k.startswith("stage")}), flush=True)
+    return row
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
@@ -195,8 +236,13 @@ def main() -> None:
     ap.add_argument("--poll-s", type=float, default=5.0)
     ap.add_argument("--with-speed-rows", action="store_true")
     ap.add_argument("--extra", nargs="*", default=[], help="overrides added to both stages (e.g. budget.smoke)")
+    ap.add_argument("--parallel", type=int, default=1,
+                    help="seeds trained at once, each pinned to its own core (one learner thread): on a 2-core "
+                         "machine, 2 gives two seeds in the time of one (a run of the default budget uses one core)")
     ap.add_argument("--out", type=Path, default=HERE / "time_to_result.json")
     args = ap.parse_args()
+    if not 1 <= args.parallel <= (os.cpu_count() or 1):
+        ap.error(f"--parallel must be between 1 and the machine's {os.cpu_count()} cores (got {args.parallel})")
     if args.window < 1 or not (0 < args.stage1_success <= 1 and 0 < args.final_success <= 1):
         ap.error("--window must be >= 1 and the success thresholds in (0, 1]")
     sys.path.insert(0, str(ROOT))
@@ -206,7 +252,8 @@ def main() -> None:
     protocol = {"name": args.protocol, "one_run": " ".join(one_run),
                 "stage1": "protocol=paper agent=ppo_fast env=gap reward=clamp adr=fixed budget=compare",
                 "stage2": "+experiment=gap_adr_finetune fork=<stage 1>", "window": args.window,
-                "stage1_success": args.stage1_success, "final_success": args.final_success, "extra": args.extra}
+                "stage1_success": args.stage1_success, "final_success": args.final_success, "extra": args.extra,
+                "parallel": args.parallel}
     payload: dict = {"cpu": cpu_model(), "machine": machine_record(), "protocol": protocol}
     def write(payload: dict, seeds: list[dict]) -> None:  # after the speed rows and after every seed
         payload["seeds"] = seeds
@@ -217,35 +264,24 @@ def main() -> None:
     if args.with_speed_rows:
         payload["speed"] = speed_rows()
         write(payload, seeds)
-    for seed in args.seeds:
-        base = args.runs_dir / f"s{seed}"
-        base.mkdir(parents=True, exist_ok=False)  # a fresh directory: the figures are from scratch
-        if args.protocol == "one-run":
-            run = run_stage([*one_run, f"seed={seed}", f"budget.frames={args.stage2_frames}", *args.extra],
-                            base / "run", args.window, args.final_success, FINAL_TOLERANCE_M, args.poll_s)
-            row = {"seed": seed, "minutes": run["minutes"], "frames": run["frames"],
-                   "final_tolerance": run["final_tolerance"], "train_success": train_success(base / "run"),
-                   "reached": run["goal_met"], **frames_to_at_start(base / "run", args.window),
-                   "take_off_frame": take_off_frame(base / "run"), "run": run}
-            print(json.dumps({k: v for k, v in row.items() if k != "run"}), flush=True)
-            seeds.append(row)
+    run_one = partial(run_seed, args, one_run)
+    if args.parallel == 1:
+        for seed in args.seeds:
+            seeds.append(run_one(seed, None))
             write(payload, seeds)
-            continue
-        s1 = run_stage(["protocol=paper", "agent=ppo_fast", "env=gap", "reward=clamp", "adr=fixed", "budget=compare",
-                        f"seed={seed}", f"budget.frames={args.stage1_frames}", *args.extra], base / "stage1", args.window,
-                       args.stage1_success, None, args.poll_s)
-        # the fork continues stage 1's frame count (and copies its CSVs): stage 2's budget and frames are totals
-        s2 = run_stage(["+experiment=gap_adr_finetune", f"fork={base / 'stage1'}", f"seed={seed}",
-                        f"budget.frames={s1['frames'] + args.stage2_frames}", *args.extra], base / "stage2",
-                       args.window, args.final_success, FINAL_TOLERANCE_M, args.poll_s)
-        row = {"seed": seed, "minutes": s1["minutes"] + s2["minutes"], "frames": s2["frames"],
-               "final_tolerance": s2["final_tolerance"],
-               "train_success": train_success(base / "stage2", after_frame=s1["frames"]),
-               "reached": s1["goal_met"] and s2["goal_met"], **frames_to_at_start(base / "stage1", args.window),
-               "stage1": s1, "stage2": s2}
-        print(json.dumps({k: v for k, v in row.items() if not k.startswith("stage")}), flush=True)
-        seeds.append(row)
-        write(payload, seeds)
+    else:  # the seeds in groups of --parallel at once, each group's runs on cores 0, 1, ... (one learner thread each)
+        lock = threading.Lock()
+        def one(seed: int, core: int) -> None:
+            row = run_one(seed, core)
+            with lock:
+                seeds.append(row)
+                seeds.sort(key=lambda r: args.seeds.index(r["seed"]))
+                write(payload, seeds)
+        with ThreadPoolExecutor(max_workers=args.parallel) as pool:
+            for group in range(0, len(args.seeds), args.parallel):
+                batch = args.seeds[group:group + args.parallel]
+                for f in [pool.submit(one, seed, core) for core, seed in enumerate(batch)]:
+                    f.result()  # a failed seed stops the benchmark with its error
     write(payload, seeds)
     print(f"median {payload['median_minutes']:.1f} minutes over seeds {args.seeds}; wrote {args.out}")
 

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -72,6 +73,32 @@ def test_the_protocol_runs_and_the_json_is_written(tmp_path, protocol):
     else:
         assert seed["run"]["frames"] == seed["frames"] == 128
     assert r["cpu"] and r["median_minutes"] == seed["minutes"] > 0
+
+
+def test_parallel_out_of_range_is_refused_before_any_run(tmp_path):
+    p = subprocess.run([sys.executable, str(ROOT / "experiments" / "bench" / "time_to_result.py"), "--parallel", "0",
+                        "--runs-dir", str(tmp_path / "runs"), "--out", str(tmp_path / "ttr.json")],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "--parallel must be between 1 and" in p.stderr
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "ttr.json").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs two cores")
+def test_two_seeds_in_parallel_each_on_its_core(tmp_path):
+    out = tmp_path / "ttr.json"
+    extra = ["budget.sims_per_worker=2", "budget.steps_per_sim=64", "budget.epochs=1", "budget.minibatches=1"]
+    p = subprocess.run([sys.executable, str(ROOT / "experiments" / "bench" / "time_to_result.py"), "--seeds", "4", "5",
+                        "--parallel", "2", "--stage2-frames", "128", "--runs-dir", str(tmp_path / "runs"),
+                        "--poll-s", "0.5", "--out", str(out), "--extra", *extra],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stdout + p.stderr
+    r = json.loads(out.read_text())
+    assert [s["seed"] for s in r["seeds"]] == [4, 5] and [s["core"] for s in r["seeds"]] == [0, 1]
+    assert r["protocol"]["parallel"] == 2 and all(s["frames"] == 128 for s in r["seeds"])
+    for s in (4, 5):  # each run was told to use one learner thread
+        stored = (tmp_path / "runs" / f"s{s}" / "run" / ".hydra" / "config.yaml").read_text()
+        assert "learner_threads: 1" in stored
 
 
 def test_speed_ratios_are_read_off_the_rows_of_one_run():
