@@ -47,6 +47,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
+sys.path.insert(0, str(HERE.parent))
+from runio import frames_to, read_rows  # noqa: E402  (experiments/runio.py)
 EXIT_INTERRUPTED = 75  # wbc.run's exit code after a clean SIGTERM stop
 FINAL_TOLERANCE_M = 0.05
 START_TOLERANCE_M = 0.5
@@ -117,18 +119,9 @@ def run_stage(args: list[str], run_dir: Path, window: int, success: float, toler
 def frames_to_at_start(run_dir: Path, window: int, levels: tuple[float, ...] = (0.5, 0.9)) -> dict:
     """The issue's sample-efficiency measure: the frame at which the success over the last `window` training episodes
     at the start tolerance (0.5 m, before the tolerance ADR moved) first reaches each level; None if it never did."""
-    eps = [e for e in episodes(run_dir) if e[2] >= START_TOLERANCE_M - 1e-9]
-    ok = [s for _, s, _ in eps]
-    out: dict = {}
-    for level in levels:
-        hit, total = None, 0
-        for i, v in enumerate(ok):
-            total += v - (ok[i - window] if i >= window else 0)
-            if i + 1 >= window and total / window >= level:
-                hit = eps[i][0]
-                break
-        out[f"frames_to_{round(level * 100)}_at_0.5"] = hit
-    return out
+    rows = [r for r in read_rows(run_dir / "episodes.csv") if r.get("tolerance")]  # a half-written last line skipped
+    at_start = [r for r in rows if float(r["tolerance"]) >= START_TOLERANCE_M - 1e-9]
+    return {f"frames_to_{round(level * 100)}_at_0.5": frames_to(at_start, level, window) for level in levels}
 
 
 def take_off_frame(run_dir: Path) -> int | None:
