@@ -1,0 +1,7 @@
+- +experiment=table2_scan
+- reward=clamp
+- seed=0
+- agent.entropy_coef=5e-4
+- progress=false
+- budget.learner_threads=1
+- evaluation.workers=1
