@@ -126,14 +126,8 @@ def frames_to_at_start(run_dir: Path, window: int, levels: tuple[float, ...] = (
 
 def take_off_frame(run_dir: Path) -> int | None:
     """The frame of the first iteration after `take_off` fired (metrics.csv's `curriculum/take_off`), if it did."""
-    path = run_dir / "metrics.csv"
-    if not path.is_file():
-        return None
-    with path.open(newline="") as f:
-        for r in csv.DictReader(f):
-            if (r.get("frames") or "").isdigit() and float(r.get("curriculum/take_off") or 0) > 0:
-                return int(r["frames"])
-    return None
+    return next((int(r["frames"]) for r in read_rows(run_dir / "metrics.csv")
+                 if (r.get("frames") or "").isdigit() and float(r.get("curriculum/take_off") or 0) > 0), None)
 
 
 def train_success(run_dir: Path, after_frame: int = 0) -> float | None:
@@ -257,24 +251,20 @@ def main() -> None:
     if args.with_speed_rows:
         payload["speed"] = speed_rows()
         write(payload, seeds)
-    run_one = partial(run_seed, args, one_run)
-    if args.parallel == 1:
-        for seed in args.seeds:
-            seeds.append(run_one(seed, None))
+    # the seeds in groups of --parallel at once, each group's runs on cores 0, 1, ... (unpinned when one at a time)
+    lock = threading.Lock()
+    def one(seed: int, core: int | None) -> None:
+        row = run_seed(args, one_run, seed, core)
+        with lock:
+            seeds.append(row)
+            seeds.sort(key=lambda r: args.seeds.index(r["seed"]))
             write(payload, seeds)
-    else:  # the seeds in groups of --parallel at once, each group's runs on cores 0, 1, ... (one learner thread each)
-        lock = threading.Lock()
-        def one(seed: int, core: int) -> None:
-            row = run_one(seed, core)
-            with lock:
-                seeds.append(row)
-                seeds.sort(key=lambda r: args.seeds.index(r["seed"]))
-                write(payload, seeds)
-        with ThreadPoolExecutor(max_workers=args.parallel) as pool:
-            for group in range(0, len(args.seeds), args.parallel):
-                batch = args.seeds[group:group + args.parallel]
-                for f in [pool.submit(one, seed, core) for core, seed in enumerate(batch)]:
-                    f.result()  # a failed seed stops the benchmark with its error
+    with ThreadPoolExecutor(max_workers=args.parallel) as pool:
+        for group in range(0, len(args.seeds), args.parallel):
+            batch = args.seeds[group:group + args.parallel]
+            cores = [None] * len(batch) if args.parallel == 1 else range(len(batch))
+            for f in [pool.submit(one, seed, core) for core, seed in zip(cores, batch)]:
+                f.result()  # a failed seed stops the benchmark with its error
     write(payload, seeds)
     print(f"median {payload['median_minutes']:.1f} minutes over seeds {args.seeds}; wrote {args.out}")
 
