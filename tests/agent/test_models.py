@@ -40,6 +40,29 @@ def test_one_categorical_per_dimension(ac):
     assert ac.critic(td)["state_value"].shape == (7, 1)
 
 
+@pytest.mark.parametrize("rows", [16, 512])
+def test_multicategorical_is_torchs_independent_categorical_bit_for_bit(rows):
+    """The lean distribution: the same values, gradients and random draws as Independent(Categorical(logits), 1)."""
+    from torch.distributions import Categorical, Independent
+
+    from wbc.agent.models import MultiCategorical
+
+    raw = torch.randn(rows, 5, 5) * 3
+    outs = []
+    for make in (MultiCategorical, lambda lg: Independent(Categorical(logits=lg), 1)):
+        logits = raw.clone().requires_grad_(True)
+        torch.manual_seed(3)
+        dist = make(logits)
+        action, several = dist.sample(), dist.sample((4,))
+        log_prob, entropy = dist.log_prob(action), dist.entropy()
+        (log_prob.sum() + 0.1 * entropy.sum() + dist.log_prob(several).sum()).backward()
+        outs.append((action, several, log_prob, entropy, dist.log_prob(several), logits.grad,
+                     torch.tensor(dist.batch_shape), torch.tensor(dist.event_shape)))
+    for mine, torchs in zip(*outs):
+        assert torch.equal(mine, torchs)
+    assert not torch.equal(outs[0][0], outs[0][1][0])  # the draws are random, not a constant
+
+
 def _loss_batch(ac, n: int = 64) -> TensorDict:
     """Observations with the actor's actions and log-probs, random advantages and value targets."""
     td = TensorDict({"observation": torch.rand(n, 412)}, batch_size=[n])

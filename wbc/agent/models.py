@@ -22,6 +22,7 @@ import torch
 from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from tensordict.nn.probabilistic import InteractionType, interaction_type
 from torch import distributions as D
+from torch.distributions.utils import lazy_property
 from torch import nn
 from torch.nn import functional as F
 from torchrl.modules import ActorValueOperator, ProbabilisticActor, ValueOperator
@@ -236,15 +237,42 @@ def orthogonal_init(net: nn.Sequential, out_gain: float) -> None:
         nn.init.zeros_(m.bias)
 
 
-class MultiCategorical(D.Independent):
-    """One categorical per action dimension: joint log-prob [B] and summed entropy (STACK_NOTES)."""
+class MultiCategorical(D.Distribution):
+    """One categorical per action dimension over logits [..., dims, bins]: joint log-prob [...] and summed entropy
+    (STACK_NOTES).
+
+    The arithmetic of `Independent(Categorical(logits), 1)` op for op (normalised logits, softmax probs, the same
+    `torch.multinomial` draw, the same gather and sums), so values, gradients and random draws are bit for bit
+    theirs (tests/agent/test_models.py), without their per-call argument and sample validation and wrapper
+    layers: ~1.3x less time per call at the collector's 16 rows and the loss's 512 (experiments/results/benchmarks.md)."""
+
+    arg_constraints: dict = {}
 
     def __init__(self, logits: torch.Tensor) -> None:
-        super().__init__(D.Categorical(logits=logits), 1)
+        self.logits = logits - logits.logsumexp(dim=-1, keepdim=True)
+        super().__init__(logits.shape[:-2], logits.shape[-2:-1], validate_args=False)
+
+    @lazy_property
+    def probs(self) -> torch.Tensor:
+        return F.softmax(self.logits, dim=-1)
+
+    def sample(self, sample_shape=torch.Size()) -> torch.Tensor:
+        with torch.no_grad():
+            probs_2d = self.probs.reshape(-1, self.logits.shape[-1])
+            draws = torch.multinomial(probs_2d, torch.Size(sample_shape).numel(), True).T
+            return draws.reshape(self._extended_shape(torch.Size(sample_shape)))
+
+    def log_prob(self, value: torch.Tensor) -> torch.Tensor:
+        value, log_pmf = torch.broadcast_tensors(value.long().unsqueeze(-1), self.logits)
+        return log_pmf.gather(-1, value[..., :1]).squeeze(-1).sum(-1)
+
+    def entropy(self) -> torch.Tensor:
+        logits = torch.clamp(self.logits, min=torch.finfo(self.logits.dtype).min)
+        return -(logits * self.probs).sum(-1).sum(-1)
 
     @property
     def deterministic_sample(self) -> torch.Tensor:
-        return self.base_dist.logits.argmax(-1)
+        return self.logits.argmax(-1)
 
     @property
     def mode(self) -> torch.Tensor:
@@ -302,7 +330,7 @@ class LossPolicy(TensorDictModuleBase):
         return MultiCategorical(self.policy_net(hidden))
 
     def forward(self, tensordict):
-        tensordict.set("logits", self.get_dist(tensordict).base_dist.logits)
+        tensordict.set("logits", self.get_dist(tensordict).logits)
         return tensordict
 
 

@@ -115,14 +115,20 @@ class BatchedWBCEnv(EnvBase):
             self._seeds = [int(seed) + i for i in range(len(self.sims))]
 
     # ------------------------------------------------------------------ TorchRL API
+    def _td(self, source: dict) -> TensorDict:
+        """A [num_sims] TensorDict on the env's device (TorchRL would copy it there otherwise) of tensors this env
+        built there with the batch dimension first, so without TensorDict's per-value checks: they cost 17x the
+        construction itself, ~0.5 ms of every batched step (tests/envs hold the outputs to the specs)."""
+        return TensorDict._new_unsafe(source, batch_size=torch.Size([len(self.sims)]), device=self.device)
+
     def _episode_td(self, ret, length, success, term, terms, tol) -> TensorDict:
         n = len(self.sims)
-        return TensorDict({"return": torch.as_tensor(ret, dtype=torch.float32).view(n, 1),
-                           "tolerance": torch.as_tensor(tol, dtype=torch.float32).view(n, 1),
-                           "length": torch.as_tensor(length, dtype=torch.int64).view(n, 1),
-                           "success": torch.as_tensor(success, dtype=torch.bool).view(n, 1),
-                           "termination": torch.as_tensor(term, dtype=torch.int64).view(n, 1),
-                           "terms": torch.as_tensor(terms, dtype=torch.float32)}, batch_size=[n], device=self.device)
+        return self._td({"return": torch.as_tensor(ret, dtype=torch.float32).view(n, 1),
+                         "tolerance": torch.as_tensor(tol, dtype=torch.float32).view(n, 1),
+                         "length": torch.as_tensor(length, dtype=torch.int64).view(n, 1),
+                         "success": torch.as_tensor(success, dtype=torch.bool).view(n, 1),
+                         "termination": torch.as_tensor(term, dtype=torch.int64).view(n, 1),
+                         "terms": torch.as_tensor(terms, dtype=torch.float32)})
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         n = len(self.sims)
@@ -137,10 +143,9 @@ class BatchedWBCEnv(EnvBase):
             self._terms[i] = 0.0
         zeros = np.zeros(n)
         done = torch.zeros((n, 1), dtype=torch.bool)
-        return TensorDict({"observation": torch.from_numpy(self._obs.copy()),
-                           "episode": self._episode_td(zeros, zeros, zeros, zeros, np.zeros_like(self._terms), zeros),
-                           "done": done, "terminated": done.clone(), "truncated": done.clone()}, batch_size=[n],
-                          device=self.device)
+        return self._td({"observation": torch.from_numpy(self._obs.copy()),
+                         "episode": self._episode_td(zeros, zeros, zeros, zeros, np.zeros_like(self._terms), zeros),
+                         "done": done, "terminated": done.clone(), "truncated": done.clone()})
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         n = len(self.sims)
@@ -158,12 +163,11 @@ class BatchedWBCEnv(EnvBase):
         ep_terms[done_np] = self._terms[done_np]
         ep_tol[done_np] = info["tolerance_m"][done_np]
         done = torch.from_numpy(done_np).view(n, 1)
-        return TensorDict({"observation": torch.from_numpy(obs),
-                           "reward": torch.from_numpy(reward.astype(np.float32)).view(n, 1),
-                           "episode": self._episode_td(ep_ret, ep_len, ep_succ, ep_term, ep_terms, ep_tol),
-                           "done": done, "terminated": torch.from_numpy(term).view(n, 1),
-                           "truncated": torch.from_numpy(trunc).view(n, 1)}, batch_size=[n],
-                          device=self.device)  # on the env's device: TorchRL would copy it there otherwise
+        return self._td({"observation": torch.from_numpy(obs),
+                         "reward": torch.from_numpy(reward.astype(np.float32)).view(n, 1),
+                         "episode": self._episode_td(ep_ret, ep_len, ep_succ, ep_term, ep_terms, ep_tol),
+                         "done": done, "terminated": torch.from_numpy(term).view(n, 1),
+                         "truncated": torch.from_numpy(trunc).view(n, 1)})
 
     def close(self, *, raise_if_closed: bool = True) -> None:
         for s in self.sims:
