@@ -44,8 +44,9 @@ the runs' configs).
 `frames_to`: every run of one or more directories (labelled `<directory>/<run>`), finished or not: the frame at
 which the success over its last `--window` training episodes at tolerance `--tolerance` first reaches each of
 `--levels` ("not reached" with the run's frames otherwise), the frames it trained at that tolerance, the frame at
-which its ADR first reached each of `--reach`, and the smallest tolerance it reached: issue 22's comparison of
-Corridor-env settings.
+which its ADR first reached each of `--reach`, and the smallest tolerance it reached, each frame with the run's
+training hours to it (iterations only, pauses taken out): issue 22's comparison of Corridor-env settings, and issue
+24's frames and wall time to 90 % at 0.5 m and to 0.05 m.
 
 `adr`: every move of the tolerance ADR of every run of one or more directories: when, from and to which tolerance,
 the ADR window's success that decided it, and the success of the training episodes that ended at the old tolerance
@@ -64,7 +65,7 @@ import csv
 import json
 import statistics
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import yaml
@@ -72,7 +73,7 @@ from omegaconf import OmegaConf
 from runio import frame_windows, frames_to, read_rows, reward_label, stored_csv
 
 from wbc.paper import PAPER, PAPER_BUDGET
-from wbc.runlog import iteration_seconds, paused_seconds
+from wbc.runlog import PAUSE_FACTOR, iteration_seconds, paused_seconds
 
 
 def is_run(d: Path) -> bool:
@@ -145,6 +146,28 @@ def _stretches(its: list[dict], segs: list[dict]) -> list[tuple[dict | None, lis
         if part:
             out.append((seg, part))
     return out
+
+
+def _hours_at(run: Path) -> Callable[[int | None], float | None]:
+    """frame -> the run's training hours up to the first iteration that reached that frame (as `_wall_hours` counts
+    them: iterations only, each stretch's pauses taken out); None for a frame never reached or a run without
+    iteration times. The hours are the machines' the run trained on (segments.csv), beside whatever ran there."""
+    try:
+        its = [r for r in read_rows(run / "metrics.csv") if r.get("time/collect_s")]
+        parts = _stretches(its, read_rows(run / "segments.csv"))
+        clock, total = [], 0.0
+        for _, part in parts:
+            secs = [iteration_seconds(r) for r in part]
+            cap = PAUSE_FACTOR * statistics.median(secs)
+            for r, sec in zip(part, secs):
+                total += min(sec, cap)
+                clock.append((int(r["frames"]), total / 3600))
+    except (KeyError, ValueError):
+        clock = []
+
+    def at(frame: int | None) -> float | None:
+        return None if frame is None else next((h for f, h in clock if f >= frame), None)
+    return at
 
 
 def _wall_hours(run: Path) -> tuple[float, float] | None:
@@ -628,27 +651,38 @@ def frames_to_table(dirs: list[Path], levels: tuple[float, ...], tolerance: floa
             if not its:
                 continue
             at = [e for e in eps if abs(float(e["tolerance"]) - tolerance) < 1e-6]
-            rows.append({"run": f"{sweep.name}/{d.name}", "frames": int(its[-1]["frames"]),
-                         "frames_at_tolerance": int(float(at[-1]["frame"])) if at else 0,
-                         "episodes_at_tolerance": len(at),
-                         "smallest_tolerance_m": min(float(r["adr/tolerance"]) for r in its),
-                         **{f"to_{lv:g}": frames_to(at, lv, window) for lv in levels},
-                         **{f"tolerance_{t:g}_at": next((int(r["frames"]) for r in its
-                                                         if float(r["adr/tolerance"]) <= t + 1e-9), None)
-                            for t in reach}})
+            row = {"run": f"{sweep.name}/{d.name}", "frames": int(its[-1]["frames"]),
+                   "frames_at_tolerance": int(float(at[-1]["frame"])) if at else 0,
+                   "episodes_at_tolerance": len(at),
+                   "smallest_tolerance_m": min(float(r["adr/tolerance"]) for r in its),
+                   **{f"to_{lv:g}": frames_to(at, lv, window) for lv in levels},
+                   **{f"tolerance_{t:g}_at": next((int(r["frames"]) for r in its
+                                                   if float(r["adr/tolerance"]) <= t + 1e-9), None)
+                      for t in reach}}
+            hours = _hours_at(d)
+            row["hours_frames"] = hours(row["frames"])
+            for key in [k for k in row if k.startswith(("to_", "tolerance_"))]:
+                row[f"hours_{key}"] = hours(row[key])
+            rows.append(row)
     lines = [f"# Frames to {' / '.join(f'{100 * lv:g} %' for lv in levels)} training success at {tolerance:g} m: "
              f"`python experiments/tables.py frames_to {' '.join(str(d) for d in dirs)}`", "",
              f"Success over the last {window} training episodes that ended at tolerance {tolerance:g} m (episodes.csv); "
              "not reached: within the frames the run trained there (the ADR moves on once the ADR window's success "
-             "passes its threshold, so a run that shrank its tolerance has no later episodes at this one).", "",
+             "passes its threshold, so a run that shrank its tolerance has no later episodes at this one). Hours in "
+             "brackets: the run's training hours to that frame (iterations only, pauses taken out), on the machines "
+             "and beside the neighbours it had (`tables.py segments` names them), so compare them within a run.", "",
              "| run | frames | frames at this tolerance | " + " | ".join(f"to {100 * lv:g} %" for lv in levels)
              + "".join(f" | ADR at {t:g} m" for t in reach) + " | smallest tolerance |",
              "|---|---|---|" + "---|" * (len(levels) + len(reach) + 1)]
+    def cell(r: dict, key: str) -> str:
+        if r[key] is None:
+            return "not reached"
+        hours = r.get(f"hours_{key}")
+        return f"{r[key] / 1e6:.2f}M" + ("" if hours is None else f" ({hours:.2f} h)")
+
     for r in rows:
-        cells = ["not reached" if r[f"to_{lv:g}"] is None else f"{r[f'to_{lv:g}'] / 1e6:.2f}M" for lv in levels]
-        cells += ["not reached" if r[f"tolerance_{t:g}_at"] is None else f"{r[f'tolerance_{t:g}_at'] / 1e6:.2f}M"
-                  for t in reach]
-        lines.append(f"| {r['run']} | {r['frames'] / 1e6:.2f}M | {r['frames_at_tolerance'] / 1e6:.2f}M | "
+        cells = [cell(r, f"to_{lv:g}") for lv in levels] + [cell(r, f"tolerance_{t:g}_at") for t in reach]
+        lines.append(f"| {r['run']} | {cell(r, 'frames')} | {r['frames_at_tolerance'] / 1e6:.2f}M | "
                      + " | ".join(cells) + f" | {r['smallest_tolerance_m']:.3f} m |")
     return "\n".join(lines) + "\n", rows
 
