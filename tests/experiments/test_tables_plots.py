@@ -437,7 +437,8 @@ def test_frames_to_gives_the_training_hours_to_each_frame_without_pauses(tmp_pat
     # 10 iterations of 1,000 frames, 360 s each (0.1 h), the 4th stopped for 10 h: counted as 3,600 s
     secs = [(200, 150, 10)] * 10
     secs[3] = (200 + 36_000, 150, 10)
-    (d / "metrics.csv").write_text("iteration,frames,adr/tolerance,time/collect_s,time/learn_s,time/other_s\n" + "".join(
+    header = "iteration,frames,adr/tolerance,time/collect_s,time/learn_s,time/other_s\n"
+    (d / "metrics.csv").write_text(header + "".join(
         f"{i + 1},{1000 * (i + 1)},{0.5 if i < 6 else 0.05},{c},{l},{o}\n" for i, (c, l, o) in enumerate(secs)))
     # successes from the 5th episode on (one episode per 500 frames): 2 of the last 2 at frame 3,000
     (d / "episodes.csv").write_text("frame,success,tolerance\n" + "".join(
@@ -445,7 +446,7 @@ def test_frames_to_gives_the_training_hours_to_each_frame_without_pauses(tmp_pat
     md, rows = tables.frames_to_table([d.parent], levels=(1.0,), tolerance=0.5, window=2, reach=(0.05,))
     r = rows[0]
     assert r["to_1"] == 3000 and r["hours_to_1"] == pytest.approx(0.3)  # iterations 1-3
-    assert r["tolerance_0.05_at"] == 7000 and r["hours_tolerance_0.05_at"] == pytest.approx(0.6 + 1.0)  # + 10x the median
+    assert r["tolerance_0.05_at"] == 7000 and r["hours_tolerance_0.05_at"] == pytest.approx(0.6 + 1.0)  # the pause: 10x
     assert r["hours_frames"] == pytest.approx(0.9 + 1.0)
     assert "| sweep/clamp-s0 | 0.01M (1.90 h) | 0.01M | 0.00M (0.30 h) | 0.01M (1.60 h) | 0.050 m |" in md
 

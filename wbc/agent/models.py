@@ -244,7 +244,7 @@ class MultiCategorical(D.Distribution):
     The arithmetic of `Independent(Categorical(logits), 1)` op for op (normalised logits, softmax probs, the same
     `torch.multinomial` draw, the same gather and sums), so values, gradients and random draws are bit for bit
     theirs (tests/agent/test_models.py), without their per-call argument and sample validation and wrapper
-    layers: ~1.3x less time per call at the collector's 16 rows and the loss's 512 (experiments/results/benchmarks.md)."""
+    layers: 1.2-1.6x less time per call at the collector's 16 rows and the loss's 512 (beside a training)."""
 
     arg_constraints: dict = {}
 
