@@ -285,16 +285,16 @@ def _counts_by_seed(evals_by_seed: list[dict], env: str, tol: str) -> list[tuple
     return [(c["successes"], c["episodes"]) for c in cells if c is not None and c.get("episodes")]
 
 
-def _comparison(groups: dict[tuple[str, str], list[dict]], labels: dict[tuple[str, str], str],
+def _comparison(groups: dict[tuple[str, str, str], list[dict]], labels: dict[tuple[str, str, str], str],
                 columns: list[tuple[str, str]], headers: list[str]) -> tuple[list[str], list[dict]]:
-    """Each learned method against the baseline of the same agent: per column the difference of the seeds' mean
-    success (sampled), its interval and what it says (`reward_difference`)."""
+    """Each learned method against the baseline of the same agent (and sweep, where rows are per sweep): per column
+    the difference of the seeds' mean success (sampled), its interval and what it says (`reward_difference`)."""
     md, rows = [], []
-    for (reward, agent), mine in groups.items():
-        ref = groups.get(("baseline", agent))
+    for (reward, agent, source), mine in groups.items():
+        ref = groups.get(("baseline", agent, source))
         if reward == "baseline" or not ref:
             continue
-        name = f"{labels[(reward, agent)]} - {labels[('baseline', agent)]}"
+        name = f"{labels[(reward, agent, source)]} - {labels[('baseline', agent, source)]}"
         cells = []
         for env, tol in columns:
             a, b = _counts_by_seed([r["evals"] for r in mine], env, tol), \
@@ -320,12 +320,12 @@ def _comparison(groups: dict[tuple[str, str], list[dict]], labels: dict[tuple[st
     return head + md, rows
 
 
-def _endings(groups: dict[tuple[str, str], list[dict]], labels: dict[tuple[str, str], str], env: str, tol: str
-             ) -> list[str]:
+def _endings(groups: dict[tuple[str, str, str], list[dict]], labels: dict[tuple[str, str, str], str], env: str,
+             tol: str) -> list[str]:
     """How the unsuccessful evaluation episodes of each method ended at one tolerance, summed over seeds, and their
     final end-effector-to-goal distance (the paper's failure analysis at 0.07 m: SPEC §8.1)."""
     md = []
-    for (reward, agent), mine in groups.items():
+    for group, mine in groups.items():
         cells = [c for r in mine if (c := r["evals"].get(env, {}).get("results", {}).get("sampled", {}).get(tol))]
         ends = Counter()
         for c in cells:
@@ -336,7 +336,7 @@ def _endings(groups: dict[tuple[str, str], list[dict]], labels: dict[tuple[str, 
         dist = sum(d * n for d, n in dists) / sum(n for _, n in dists) if sum(n for _, n in dists) else None
         share = ", ".join(f"{k.replace('_', ' ')} {100 * v / failed:.0f} %" for k, v in sorted(ends.items()) if v) \
             if failed else "–"
-        md.append(f"| {labels[(reward, agent)]} | {len(cells)} | {failed} of {sum(c['episodes'] for c in cells)} | "
+        md.append(f"| {labels[group]} | {len(cells)} | {failed} of {sum(c['episodes'] for c in cells)} | "
                   f"{share} | {'–' if dist is None else f'{dist:.2f} m'} |")
     if not md:
         return []
@@ -356,8 +356,10 @@ def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None,
     """`sweeps`: one sweep directory, or several whose runs are pooled (each run then named `<sweep>/<run>`; the
     scripted controller's row from the first that has one, or from a directory named `scripted` among them); a run
     directory among them adds that run alone (named `<its parent>/<run>`). `method_label`: the method column's
-    format for learned rows, with {reward}, {agent}, {budget} and {frames_m} (default: `{reward}` for the paper's
-    agent, `{reward} ({agent})` for others). `variant`: which of a run's evaluations make its row (`load_run`)."""
+    format for learned rows, with {reward}, {agent}, {budget}, {frames_m} and {sweep} (default: `{reward}` for the
+    paper's agent, `{reward} ({agent})` for others); with {sweep} in it each sweep's runs make rows of their own (and
+    meet the baseline of their own sweep), so one table can set protocols or networks side by side. `variant`: which
+    of a run's evaluations make its row (`load_run`)."""
     sweeps = [sweeps] if isinstance(sweeps, Path) else list(sweeps)
     runs, missing = [], []
     for sweep in sweeps:
@@ -365,7 +367,8 @@ def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None,
             continue
         found, lacking = load_runs(sweep, variant)
         prefix = f"{sweep.parent.name}/" if is_run(sweep) else f"{sweep.name}/" if len(sweeps) > 1 else ""
-        runs += [{**r, "dir": prefix + r["dir"]} for r in found]
+        source = sweep.parent.name if is_run(sweep) else sweep.name
+        runs += [{**r, "dir": prefix + r["dir"], "sweep": source} for r in found]
         missing += [prefix + m for m in lacking]
     scripted_dir = next((d for d in sweeps if d.name == "scripted"),
                         next((d / "scripted" for d in sweeps if (d / "scripted").is_dir()), None))
@@ -379,22 +382,29 @@ def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None,
         columns = [("gap", f"{tol:g}"), ("gap_test", f"{tol:g}")]
         headers = [f"Gap-env-train ({tol:g} m)", f"Gap-env-test ({tol:g} m)"]
     rows_md, rows_csv, rows_agg = [], [], []
-    labels: dict[tuple[str, str], str] = {}  # (reward, agent) -> the method column's name
-    # one row pair per (reward, agent): the paper's agent is plain `clamp`, others `clamp (<agent>)`
-    groups = sorted({(r["reward"], r["agent"]) for r in runs}, key=lambda g: (g[0], g[1] != "ppo", g[1])) \
-        or [("baseline", "ppo"), ("clamp", "ppo")]
-    by_group: dict[tuple[str, str], list[dict]] = {}  # (reward, agent) -> its runs, for the comparisons below
-    for reward, agent in groups:
-        mine = [r for r in runs if (r["reward"], r["agent"]) == (reward, agent)]
+    labels: dict[tuple[str, str, str], str] = {}  # (reward, agent, sweep or "") -> the method column's name
+    by_sweep = method_label is not None and "{sweep}" in method_label
+    order = {s: i for i, s in enumerate(dict.fromkeys(r["sweep"] for r in runs))}  # sweeps in the order given
+
+    def group_of(r: dict) -> tuple[str, str, str]:
+        return r["reward"], r["agent"], r["sweep"] if by_sweep else ""
+
+    # one row pair per (reward, agent[, sweep]): the paper's agent is plain `clamp`, others `clamp (<agent>)`
+    groups = sorted({group_of(r) for r in runs}, key=lambda g: (order.get(g[2], 0), g[0], g[1] != "ppo", g[1])) \
+        or [("baseline", "ppo", ""), ("clamp", "ppo", "")]
+    by_group: dict[tuple[str, str, str], list[dict]] = {}  # group -> its runs, for the comparisons below
+    for group in groups:
+        reward, agent, source = group
+        mine = [r for r in runs if group_of(r) == group]
         if mine:
-            by_group[(reward, agent)] = mine
+            by_group[group] = mine
         if method_label is not None:
             frames_m = "/".join(sorted({f"{r['frames'] / 1e6:.1f}M" for r in mine}))
             name = method_label.format(reward=reward, agent=agent, budget="/".join(sorted({r["budget"] for r in mine})),
-                                frames_m=frames_m)
+                                       frames_m=frames_m, sweep=source)
         else:
             name = reward if agent == "ppo" else f"{reward} ({agent})"
-        labels[(reward, agent)] = name
+        labels[group] = name
         for mode, label in (("sampled", name), ("greedy", f"{name} (greedy)")):
             cells = _cells(kind, [r["evals"] for r in mine], mode, columns)
             seeds = sorted(r["seed"] for r in mine)
@@ -431,7 +441,7 @@ def build(kind: str, sweeps: Path | list[Path], method_label: str | None = None,
                              **_aggregate_columns(None), "seeds": ""})
     budgets = sorted({r["budget"] for r in runs}) or ["?"]
     frames = sorted({r["frames"] for r in runs})
-    n_seeds = max((len([r for r in runs if r["reward"] == w]) for w in {r["reward"] for r in runs}), default=0)
+    n_seeds = max((len(v) for v in by_group.values()), default=0)  # the most seeds of any row
     eps = sorted({e["episodes"] for r in runs for e in r["evals"].values()})
     title = "Table I: success rate in Corridor-env against goal tolerance" if kind == "table1" else \
         "Table II: success rate in Gap-env"
@@ -902,7 +912,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("experiments/results"))
     ap.add_argument("--label", default=None,
                     help="method name of learned rows, e.g. '{reward} (paper protocol, {frames_m})'; fields: reward, "
-                         "agent, budget, frames_m")
+                         "agent, budget, frames_m, sweep (with {sweep}: rows per sweep directory)")
     ap.add_argument("--evals", choices=["final", "selected"], default="final",
                     help="table1, table2: each run's eval-<env>.json (the checkpoint training ended with) or "
                          "eval-<env>-selected.json (the one `python -m wbc.select` chose on validation episodes)")
@@ -927,7 +937,7 @@ def main() -> None:
                  f"positive and --window {args.window} at least 1")
     if args.label is not None:
         try:
-            args.label.format(reward="", agent="", budget="", frames_m="")
+            args.label.format(reward="", agent="", budget="", frames_m="", sweep="")
         except (KeyError, IndexError, ValueError) as e:
             ap.error(f"--label {args.label!r}: unknown or malformed field ({e})")
     if args.step is None:

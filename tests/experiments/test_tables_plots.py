@@ -98,6 +98,28 @@ def test_table2_takes_single_run_directories_and_a_scripted_directory(tmp_path):
     assert not any("scripted" in m for m in info["missing"])
 
 
+def test_table2_with_sweep_in_the_label_gives_each_sweep_its_rows_and_its_own_baseline(tmp_path):
+    """`--label '{reward} ({sweep})'`: the same reward of two protocols makes two rows, each set against the
+    baseline of its own sweep; without {sweep} the sweeps pool, as before."""
+    mlp, scan = tmp_path / "table2_learn", tmp_path / "table2_scan_ent"
+    make_run(mlp, "clamp", 0, {"gap": {"0.05": 0.9}, "gap_test": {"0.05": 0.4}})
+    make_run(mlp, "clamp", 1, {"gap": {"0.05": 0.7}, "gap_test": {"0.05": 0.6}})
+    make_run(mlp, "baseline", 0, {"gap": {"0.05": 0.4}, "gap_test": {"0.05": 0.2}})
+    make_run(scan, "clamp", 0, {"gap": {"0.05": 0.5}, "gap_test": {"0.05": 0.5}})
+    md, rows, info = tables.build("table2", [scan, mlp], "{reward} ({sweep})")
+    assert "| clamp (table2_scan_ent) | 50% | 50% | 1 |" in md
+    assert "| clamp (table2_learn) | 80% ± 14 | 50% ± 14 | 2 |" in md
+    assert "| baseline (table2_learn) | 40% | 20% | 1 |" in md
+    # sweeps in the order given
+    assert md.index("clamp (table2_scan_ent) |") < md.index("baseline (table2_learn) |")
+    # the only comparison: table2_learn's clamp against table2_learn's baseline (table2_scan_ent has none)
+    comparisons = [r["method"] for r in rows if " - " in r["method"]]
+    assert set(comparisons) == {"clamp (table2_learn) - baseline (table2_learn)"}
+    assert "seeds: 2" in md and info["seeds"] == 2  # the most seeds of any row
+    pooled, _, _ = tables.build("table2", [scan, mlp], "{reward}")
+    assert "| clamp | 70% ± 20 | 50% ± 10 | 3 |" in pooled
+
+
 def test_table2_reads_the_selected_checkpoints_evaluations_only_when_asked(tmp_path):
     sweep = tmp_path / "sweep"
     for seed, final, chosen in ((0, 0.2, 0.8), (1, 0.4, 0.6)):
