@@ -12,12 +12,14 @@ medians and the new/base ratio, and whether both versions produced the same obse
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
 import subprocess
 import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -50,6 +52,31 @@ print(steps * n * repeat / (time.perf_counter() - t), h.hexdigest())
 """
 
 
+def short_rev(rev: str) -> str:
+    return subprocess.run(["git", "rev-parse", "--short", rev], cwd=ROOT, capture_output=True, text=True,
+                          check=True).stdout.strip()
+
+
+def this_version() -> str:
+    """HEAD's short hash, with "+changes" if `wbc/` has uncommitted changes."""
+    dirty = bool(subprocess.run(["git", "status", "--porcelain", "--", "wbc"], cwd=ROOT, capture_output=True,
+                                text=True).stdout.strip())
+    return short_rev("HEAD") + ("+changes" if dirty else "")
+
+
+@contextlib.contextmanager
+def base_worktree(rev: str) -> Iterator[Path]:
+    """Commit `rev` checked out into a temporary git worktree, removed afterwards."""
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp) / "base"
+        subprocess.run(["git", "worktree", "add", "--detach", str(base), rev], cwd=ROOT, check=True,
+                       capture_output=True)
+        try:
+            yield base
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=ROOT, capture_output=True)
+
+
 def measure(tree: Path, env_id: str, repeat: int, steps: int, core: int) -> tuple[float, str]:
     env = {**os.environ, "PYTHONPATH": str(tree)}
     cmd = [sys.executable, "-c", CHILD, env_id, str(repeat), str(steps)]
@@ -69,38 +96,28 @@ def main() -> None:
     sys.path.insert(0, str(ROOT))
     from wbc.runlog import machine_record
 
-    rev = subprocess.run(["git", "rev-parse", "--short", args.base], cwd=ROOT, capture_output=True, text=True,
-                         check=True).stdout.strip()
+    rev = short_rev(args.base)
     core = sorted(os.sched_getaffinity(0))[-1] if hasattr(os, "sched_getaffinity") else 0
     rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        base = Path(tmp) / "base"
-        subprocess.run(["git", "worktree", "add", "--detach", str(base), rev], cwd=ROOT, check=True,
-                       capture_output=True)
-        try:
-            for env_id, repeat in CASES:
-                fps = {"base": [], "new": []}
-                hashes = {"base": set(), "new": set()}
-                for _ in range(args.rounds):
-                    for name, tree in (("base", base), ("new", ROOT)):
-                        f, h = measure(tree, env_id, repeat, args.steps, core)
-                        fps[name].append(f)
-                        hashes[name].add(h)
-                med = {k: statistics.median(v) for k, v in fps.items()}
-                row = {"env": env_id, "action_repeat": repeat, "base_sim_steps_per_s": med["base"],
-                       "new_sim_steps_per_s": med["new"], "ratio_new_over_base": med["new"] / med["base"],
-                       "rounds": fps, "same_trajectories": hashes["base"] == hashes["new"] and len(hashes["new"]) == 1}
-                rows.append(row)
-                print(f"{env_id:16s} repeat {repeat}: base {med['base']:7.0f}  new {med['new']:7.0f} sim-steps/s  "
-                      f"new/base {row['ratio_new_over_base']:.2f}  same trajectories: {row['same_trajectories']}",
-                      flush=True)
-        finally:
-            subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=ROOT, capture_output=True)
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout
-    dirty = bool(subprocess.run(["git", "status", "--porcelain", "--", "wbc"], cwd=ROOT, capture_output=True,
-                                text=True).stdout.strip())
-    payload = {"machine": machine_record(), "base": rev, "new": head.strip() + ("+changes" if dirty else ""),
-               "core": core, "steps": args.steps, "sims": 16, "rows": rows}
+    with base_worktree(rev) as base:
+        for env_id, repeat in CASES:
+            fps = {"base": [], "new": []}
+            hashes = {"base": set(), "new": set()}
+            for _ in range(args.rounds):
+                for name, tree in (("base", base), ("new", ROOT)):
+                    f, h = measure(tree, env_id, repeat, args.steps, core)
+                    fps[name].append(f)
+                    hashes[name].add(h)
+            med = {k: statistics.median(v) for k, v in fps.items()}
+            row = {"env": env_id, "action_repeat": repeat, "base_sim_steps_per_s": med["base"],
+                   "new_sim_steps_per_s": med["new"], "ratio_new_over_base": med["new"] / med["base"],
+                   "rounds": fps, "same_trajectories": hashes["base"] == hashes["new"] and len(hashes["new"]) == 1}
+            rows.append(row)
+            print(f"{env_id:16s} repeat {repeat}: base {med['base']:7.0f}  new {med['new']:7.0f} sim-steps/s  "
+                  f"new/base {row['ratio_new_over_base']:.2f}  same trajectories: {row['same_trajectories']}",
+                  flush=True)
+    payload = {"machine": machine_record(), "base": rev, "new": this_version(), "core": core, "steps": args.steps,
+               "sims": 16, "rows": rows}
     args.out.write_text(json.dumps(payload, indent=1) + "\n")
     print(f"wrote {args.out}")
 
