@@ -12,6 +12,7 @@
 #     --name table2_scan_ent
 defaults:
   - table2_scan
+  - override /protocol: learn
   - _self_
 
 agent:
