@@ -1,0 +1,4 @@
+- resume=experiments/results/table2_scan/clamp-s0-ent5e-4
+- adr.retreat=always
+- progress=false
+- budget.learner_threads=1
