@@ -1,0 +1,6 @@
+- +experiment=table2_learn
+- reward=baseline
+- seed=2
+- progress=false
+- budget.learner_threads=1
+- evaluation.workers=1

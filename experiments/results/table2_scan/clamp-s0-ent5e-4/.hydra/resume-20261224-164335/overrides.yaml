@@ -1,0 +1,3 @@
+- resume=experiments/results/table2_scan/clamp-s0-ent5e-4
+- progress=false
+- budget.learner_threads=1
