@@ -73,7 +73,7 @@ from omegaconf import OmegaConf
 from runio import frame_windows, frames_to, read_rows, reward_label, stored_csv
 
 from wbc.paper import PAPER, PAPER_BUDGET
-from wbc.runlog import PAUSE_FACTOR, iteration_seconds, paused_seconds
+from wbc.runlog import iteration_seconds, paused_seconds, training_seconds
 
 
 def is_run(d: Path) -> bool:
@@ -157,10 +157,8 @@ def _hours_at(run: Path) -> Callable[[int | None], float | None]:
         parts = _stretches(its, read_rows(run / "segments.csv"))
         clock, total = [], 0.0
         for _, part in parts:
-            secs = [iteration_seconds(r) for r in part]
-            cap = PAUSE_FACTOR * statistics.median(secs)
-            for r, sec in zip(part, secs):
-                total += min(sec, cap)
+            for r, sec in zip(part, training_seconds([iteration_seconds(r) for r in part])):
+                total += sec
                 clock.append((int(r["frames"]), total / 3600))
     except (KeyError, ValueError):
         clock = []
@@ -180,8 +178,7 @@ def _wall_hours(run: Path) -> tuple[float, float] | None:
         return None
     if not secs:
         return None
-    paused = sum(paused_seconds(s) for s in secs)
-    return (sum(map(sum, secs)) - paused) / 3600, paused / 3600
+    return sum(sum(training_seconds(s)) for s in secs) / 3600, sum(paused_seconds(s) for s in secs) / 3600
 
 
 def _per_run(runs: list[dict], columns: list[tuple[str, str]], headers: list[str]) -> list[str]:

@@ -56,6 +56,16 @@ def test_paused_seconds_counts_only_the_excess_over_ten_median_iterations():
     assert paused_seconds([1.0, 1.0, 1.0, 30.0], factor=20) == pytest.approx(10.0)
 
 
+def test_training_seconds_caps_each_iteration_and_with_the_pauses_gives_back_the_total():
+    from wbc.runlog import paused_seconds, training_seconds
+
+    assert training_seconds([]) == []
+    assert training_seconds([1.0, 1.2, 0.9, 3.0, 9.5]) == [1.0, 1.2, 0.9, 3.0, 9.5]
+    secs = [1.0, 1.0, 1.0, 30.0, 12.0]
+    assert training_seconds(secs) == [1.0, 1.0, 1.0, 10.0, 10.0]
+    assert sum(training_seconds(secs)) + paused_seconds(secs) == pytest.approx(sum(secs))
+
+
 def test_metrics_csv_writes_floats_that_give_back_every_float32(tmp_path):
     """9 significant digits: a float32 loss reads back as the same float32, a timer to 9 digits, ints and empties
     as they were; resuming keeps the rows up to the checkpoint's iteration."""

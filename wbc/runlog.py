@@ -324,16 +324,22 @@ def iteration_seconds(row: Mapping[str, Any]) -> float:
 PAUSE_FACTOR = 10.0
 
 
-def paused_seconds(seconds: list[float], factor: float = PAUSE_FACTOR) -> float:
-    """Time a stretch of iterations spent stopped rather than training (SIGSTOP for a benchmark, a suspended
-    machine): the sum of each iteration's excess over `factor` times the stretch's median iteration. Pass one
-    stretch on one machine at a time (`segments.csv`): a slower machine's iterations are not pauses. An iteration's
-    real variation (checkpointing, a busy neighbour) stays within a few times the median, so 10x counts only pauses;
-    a pause shorter than ~9 iterations' time goes unnoticed."""
+def training_seconds(seconds: list[float], factor: float = PAUSE_FACTOR) -> list[float]:
+    """Each iteration's seconds of a stretch with the time it spent stopped rather than training taken out
+    (SIGSTOP for a benchmark, a suspended machine): an iteration counts at most `factor` times the stretch's median
+    iteration. Pass one stretch on one machine at a time (`segments.csv`): a slower machine's iterations are not
+    pauses. An iteration's real variation (checkpointing, a busy neighbour) stays within a few times the median, so
+    10x caps only pauses; a pause shorter than ~9 iterations' time goes unnoticed."""
     if not seconds:
-        return 0.0
+        return []
     cap = factor * statistics.median(seconds)
-    return sum(s - cap for s in seconds if s > cap)
+    return [min(s, cap) for s in seconds]
+
+
+def paused_seconds(seconds: list[float], factor: float = PAUSE_FACTOR) -> float:
+    """Time a stretch of iterations spent stopped rather than training: the sum of each iteration's excess over
+    what `training_seconds` counts of it."""
+    return sum(s - t for s, t in zip(seconds, training_seconds(seconds, factor)))
 
 
 def read_metrics(path: Path) -> list[dict[str, float]]:
