@@ -25,13 +25,54 @@ def options(group):
     return sorted(p.stem for p in (Path(CONF) / group).glob("*.yaml"))
 
 
+GROUPS = ["env", "reward", "adr", "budget", "logger", "agent", "protocol"]
+
+
+def pairwise(groups: dict[str, list[str]]) -> list[dict[str, str]]:
+    """Combinations of one option per group that together contain every pair of options of two different groups
+    (greedy: each combination starts from an uncovered pair and takes, group by group, the option that covers the
+    most uncovered pairs). Where two groups' options interact, some combination holds them together."""
+    names = list(groups)
+
+    def pair(x: tuple[str, str], y: tuple[str, str]) -> tuple:
+        return (x, y) if names.index(x[0]) < names.index(y[0]) else (y, x)
+
+    uncovered = {((g, a), (h, b)) for i, g in enumerate(names) for h in names[i + 1:]
+                 for a in groups[g] for b in groups[h]}
+    combos = []
+    while uncovered:
+        (g, a), (h, b) = min(uncovered)
+        combo = {g: a, h: b}
+        for k in names:
+            if k not in combo:
+                combo[k] = max(groups[k], key=lambda o: sum(pair((k, o), (k2, v)) in uncovered
+                                                             for k2, v in combo.items()))
+        uncovered -= {pair((g, combo[g]), (h, combo[h])) for i, g in enumerate(names) for h in names[i + 1:]}
+        combos.append(combo)
+    return combos
+
+
+def test_pairwise_covers_every_pair_of_options_in_far_fewer_combinations():
+    groups = {g: options(g) for g in GROUPS}
+    combos = pairwise(groups)
+    held = {frozenset([(g, c[g]), (h, c[h])]) for c in combos for g in GROUPS for h in GROUPS if g != h}
+    wanted = {frozenset([(g, a), (h, b)]) for g in GROUPS for h in GROUPS if g != h
+              for a in groups[g] for b in groups[h]}
+    assert held == wanted
+    assert all(set(c) == set(GROUPS) and all(c[g] in groups[g] for g in GROUPS) for c in combos)
+    assert len(combos) < len(list(itertools.product(*groups.values()))) / 10
+
+
 def test_every_option_composes_and_checks():
-    groups = ["env", "reward", "adr", "budget", "logger", "agent"]
-    for combo in itertools.product(*(options(g) for g in groups)):
-        cfg = make([f"{g}={o}" for g, o in zip(groups, combo)])
+    """Every option of every group, each beside every option of every other group (`pairwise`: a few dozen
+    compositions instead of the full product's ~1,000), and every experiment file."""
+    for combo in pairwise({g: options(g) for g in GROUPS}):
+        cfg = make([f"{g}={o}" for g, o in combo.items()])
         assert schema.check(cfg) is None, combo
         plain = OmegaConf.to_container(cfg, resolve=True)
         assert plain["budget"]["frames"] > 0
+    for exp in options("experiment"):
+        assert schema.check(make([f"+experiment={exp}"])) is None, exp
 
 
 def test_the_paper_protocol_is_the_paper_agent():
