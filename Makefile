@@ -5,7 +5,8 @@ TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 # pytest workers for `make test` (pytest-xdist): one per core, at most 8 (each imports torch and pybullet);
-# TEST_WORKERS=0 runs the suite in this process
+# TEST_WORKERS=0 runs the suite in this process; `--dist worksteal`: an idle worker takes tests queued on the other
+# (the end-to-end runs are minutes long, and queued up front they leave one worker idle at the end)
 TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); echo $$(( n < 8 ? n : 8 )))
 
 .PHONY: help install test test-all run train scripted bench time-to-result learn-check table1 table1-learn table2 table2-learn tables plots paper-protocol \
@@ -24,10 +25,10 @@ $(STAMP): pyproject.toml
 install: $(STAMP)  ## create .venv and install the project (TORCH=... overrides the torch pin)
 
 test: $(STAMP)  ## fast test suite (excludes `slow`), one pytest worker per core (TEST_WORKERS=0: one process)
-	$(PY) -m pytest -q -n $(TEST_WORKERS)
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal
 
 test-all: $(STAMP)  ## every test, slow ones included
-	$(PY) -m pytest -q -n $(TEST_WORKERS) -m ""
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal -m ""
 
 run: $(STAMP)  ## main job on a small default: a smoke-budget PPO run (reward=clamp, env=gap), under 2 minutes
 	$(PY) -m wbc.run reward=clamp env=gap budget=smoke

@@ -17,6 +17,20 @@ def test_wilson_interval_known_values():
     assert wilson_interval(0, 0) == (0.0, 1.0)
 
 
+def test_wilson_interval_is_scipys_bit_for_bit():
+    from statistics import NormalDist
+
+    import scipy.stats
+
+    from wbc.evaluation import Z95
+
+    assert Z95 == pytest.approx(NormalDist().inv_cdf(0.975), abs=1e-15)
+    for n in (*range(1, 41), 99, 100, 200, 300, 1000):
+        for k in range(n + 1):
+            ci = scipy.stats.binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+            assert wilson_interval(k, n) == (float(ci.low), float(ci.high)), (k, n)
+
+
 def test_scripted_evaluation_summary():
     kw = eval_env_cfg(load_option("env", "gap"), load_option("reward", "clamp"))
     res = evaluate("wbc/Gap-v0", kw, [0.05], episodes=2, seed=0, policies=["scripted"], checkpoint=None, workers=1)

@@ -8,6 +8,7 @@ chance level of a configuration, e.g. for `make learn-check`).
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 from collections import Counter
 from dataclasses import dataclass
@@ -16,19 +17,28 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import scipy.stats
 
 from wbc.envs.config import WBCEnvCfg, as_env_cfg
 from wbc.envs.sims import COLLISION
 from wbc.envs.wbc_env import TERMINATIONS
 
 
+# the standard normal's 97.5 % quantile as scipy.special.ndtri gives it (statistics.NormalDist's is 1 ulp smaller),
+# so that the intervals are bit for bit scipy's `binomtest(k, n).proportion_ci(method="wilson")`
+Z95 = 1.959963984540054
+
+
 def wilson_interval(successes: int, n: int) -> tuple[float, float]:
-    """95 % Wilson score interval of a binomial proportion (scipy); (0, 1) when there is no episode."""
+    """95 % Wilson score interval of a binomial proportion, without continuity correction, in Newcombe's (1998)
+    form; (0, 1) when there is no episode. Written out rather than taken from scipy.stats, whose import is ~3 s of
+    every training process's start on this machine; tests/test_evaluation.py holds it equal to scipy's."""
     if n == 0:
         return (0.0, 1.0)
-    ci = scipy.stats.binomtest(successes, n).proportion_ci(confidence_level=0.95, method="wilson")
-    return (float(ci.low), float(ci.high))
+    p = successes / n
+    denom = 2 * (n + Z95**2)
+    center = (2 * n * p + Z95**2) / denom
+    delta = Z95 / denom * math.sqrt(4 * n * p * (1 - p) + Z95**2)
+    return (0.0 if successes == 0 else center - delta, 1.0 if successes == n else center + delta)
 
 
 @dataclass

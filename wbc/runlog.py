@@ -15,7 +15,6 @@ import subprocess
 from pathlib import Path
 from typing import Any, Mapping
 
-import torch
 
 CHECKPOINT_VERSION = 1
 CHECKPOINT_KEYS = ("version", "model", "config", "frames", "iteration")
@@ -34,6 +33,8 @@ def atomic_torch_save(obj: Any, path: Path) -> None:
     failed write (a full disk) removes the temporary file and raises a one-line CheckpointError; the previous file
     at `path` is untouched."""
     path.parent.mkdir(parents=True, exist_ok=True)
+    import torch  # here, not at the top: the table and figure scripts read run logs without torch's ~3 s import
+
     tmp = path.with_name(path.name + ".tmp")
     try:
         with open(tmp, "wb") as f:
@@ -79,6 +80,8 @@ def load_checkpoint(path: Path, expect: Mapping[str, Any] | None = None, may_dif
         raise CheckpointError(f"checkpoint {path}: no such file")
     if path.stat().st_size == 0:
         raise CheckpointError(f"checkpoint {path}: the file is empty")
+    import torch
+
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as e:
@@ -186,6 +189,8 @@ def code_version() -> str:
 def machine_record() -> dict[str, Any]:
     """What a figure measured here depends on: host CPU, the cores this process may use, the vector ISA, torch and
     Python versions and the code's version. Written with every training segment (segments.csv) and benchmark."""
+    import torch
+
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return {"cpu": cpu_model(), "cores": cores, "isa": cpu_vector_isa(), "torch": torch.__version__,
             "python": platform.python_version(), "code": code_version()}
