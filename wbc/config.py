@@ -336,7 +336,7 @@ def check(cfg) -> str | None:
                 "must be >= 1 (or null: none)")
     if cfg.agent.desired_kl is not None and not cfg.agent.desired_kl > 0:
         return f"agent.desired_kl={cfg.agent.desired_kl}: the KL-adaptive lr needs a target > 0 (or null: off)"
-    from wbc.agent.models import INITS, NETS, OBS_NORMS
+    from wbc.agent.choices import INITS, NETS, OBS_NORMS
 
     for key, choices in (("agent.net", NETS), ("agent.obs_norm", OBS_NORMS), ("agent.init", INITS),
                          ("agent.reward_norm", ("none", "running")), ("agent.precision", PRECISIONS),

@@ -150,15 +150,7 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
                   file=sys.stderr)
     plain = OmegaConf.to_container(cfg, resolve=True)
     plain["curriculum"] = {"terms": schema.curriculum_terms(cfg)}  # each term with its defaults
-    import torch.multiprocessing as mp  # heavy imports only after the config is known to be good
-
-    from wbc.train import env_cfg, train
-
-    # joblib's loky start method breaks TorchRL workers (STACK_NOTES); spawn is what TorchRL uses anyway
-    mp.set_start_method("spawn", force=True)
-
-    from wbc.runlog import CheckpointError, RunDirLocked
-    from wbc.train import Interrupted
+    from wbc.envs.config import env_cfg
 
     try:
         sims = env_cfg(plain)  # the sims' typed config, checked before anything starts
@@ -172,6 +164,13 @@ def _start(cfg: DictConfig, run_dir: Path, warn_ignored: bool) -> dict | None:
                 sims.with_param(param, v)
         except ValueError as e:
             _fail(f"curriculum.terms.{name}: {e}")
+    import torch.multiprocessing as mp  # heavy imports only after the config is known to be good
+
+    from wbc.runlog import CheckpointError, RunDirLocked
+    from wbc.train import Interrupted, train
+
+    # joblib's loky start method breaks TorchRL workers (STACK_NOTES); spawn is what TorchRL uses anyway
+    mp.set_start_method("spawn", force=True)
     try:
         result = train(plain, run_dir, sims)  # the typed config built and checked above, passed down
     except (CheckpointError, RunDirLocked) as e:  # unusable checkpoint, a failed save (full disk), a locked dir

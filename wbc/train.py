@@ -28,7 +28,7 @@ from wbc.agent.learner import PPOLearner, Sizes
 from wbc.curriculum.curricula import Curricula
 from wbc.demos import record_library
 from wbc.envs.batched import make_batched_env, make_worker_env
-from wbc.envs.config import WBCEnvCfg
+from wbc.envs.config import WBCEnvCfg, env_cfg  # noqa: F401  (env_cfg: also wbc.train's, for its callers)
 from wbc.envs.prefetch import PrefetchCollector
 from wbc.envs.wbc_env import TERMINATIONS
 from wbc.runlog import (CHECKPOINT_VERSION, FORK_MAY_CHANGE, CheckpointError, ForeignCheckpointError, RunLock, RunLog,
@@ -37,13 +37,6 @@ from wbc.runlog import (CHECKPOINT_VERSION, FORK_MAY_CHANGE, CheckpointError, Fo
 log = logging.getLogger("wbc.train")
 # one line per PPO iteration: always in train.log; on the console only without the progress bar, which it would break
 iter_log = logging.getLogger("wbc.train.iterations")
-
-
-def env_cfg(cfg: dict, **overrides) -> WBCEnvCfg:
-    """The typed config of one training sim from the `env` and `reward` groups (checked once, here; a bad value
-    raises a one-line ValueError naming its config key). No simulator is started."""
-    return WBCEnvCfg.from_config(cfg["env"], cfg["reward"], tolerance_m=cfg["adr"]["tolerance_start_m"],
-                                 **overrides)
 
 
 def pick_device(name: str) -> torch.device:

@@ -27,6 +27,7 @@ from torch import nn
 from torch.nn import functional as F
 from torchrl.modules import ActorValueOperator, ProbabilisticActor, ValueOperator
 
+from wbc.agent.choices import INITS, NETS, OBS_NORMS  # noqa: F401  (this module's options)
 from wbc.agent.running import merge_moments
 from wbc.agent.scan_kernel import conv_params, fused_forward, layer_table, leaky_slope
 
@@ -363,9 +364,6 @@ class ActorCritic:
         return self.policy_net(self.common_net(obs))
 
 
-NETS = ("paper", "mlp")
-OBS_NORMS = ("box", "running")
-INITS = ("default", "orthogonal")
 
 
 def make_actor_critic(obs_low, obs_high, n_dims: int = 5, n_bins: int = 5, cfg: NetConfig = NetConfig(), *,

@@ -429,6 +429,14 @@ def default_of(cls, name: str) -> Any:
     return f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
 
 
+def env_cfg(cfg: Mapping[str, Any], **overrides) -> WBCEnvCfg:
+    """The typed config of one training sim from a run's config (its `env` and `reward` groups, the ADR's start
+    tolerance), checked once, here: a bad value raises a one-line ValueError naming its config key. No simulator
+    is started, and nothing heavier than this module is imported (`wbc.run` checks a config with it before torch)."""
+    return WBCEnvCfg.from_config(cfg["env"], cfg["reward"], tolerance_m=cfg["adr"]["tolerance_start_m"],
+                                 **overrides)
+
+
 def as_env_cfg(env_id: str, spec: WBCEnvCfg | Mapping[str, Any] | None = None) -> WBCEnvCfg:
     """The config of one sim of gymnasium id `env_id`: `spec` itself (its scene must be the id's), or the id's
     defaults with `spec`'s keywords on top (`WBCEnvCfg.from_kwargs`)."""
