@@ -1,7 +1,6 @@
 import itertools
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -156,16 +155,25 @@ def test_env_and_reward_values_are_checked_once_by_the_typed_env_config(override
     assert str(e.value).startswith(key) and "\n" not in str(e.value), str(e.value)
 
 
+# `python -m wbc.run <args>` that reports, on its last stdout line, whether torch was imported by the time it exited
+RUN_AND_TELL_TORCH = ("import runpy, sys\n"
+                      "sys.argv = ['wbc.run', *sys.argv[1:]]\n"
+                      "try:\n    runpy.run_module('wbc.run', run_name='__main__', alter_sys=True)\n"
+                      "finally:\n    print('torch imported:', 'torch' in sys.modules)")
+
+
 def test_cli_bad_value_fails_fast_without_traceback(tmp_path):
-    t = time.perf_counter()
-    p = subprocess.run([sys.executable, "-m", "wbc.run", "agent.lr=-1", f"hydra.run.dir={tmp_path}/run"],
+    """A bad value, in the schema's checks or in the env's typed config, is reported before torch, TensorDict or
+    TorchRL is imported (seconds, not the ~10 s their import takes on this machine)."""
+    p = subprocess.run([sys.executable, "-c", RUN_AND_TELL_TORCH, "agent.lr=-1", f"hydra.run.dir={tmp_path}/run"],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2
     assert p.stderr.strip().splitlines()[-1] == "error: agent.lr=-1.0 must be > 0"
-    assert "Traceback" not in p.stderr and time.perf_counter() - t < 30
-    p = subprocess.run([sys.executable, "-m", "wbc.run", "+env.scene.tunnel_width_m=[0.1,0.2]",
+    assert "Traceback" not in p.stderr and p.stdout.strip().splitlines()[-1] == "torch imported: False"
+    p = subprocess.run([sys.executable, "-c", RUN_AND_TELL_TORCH, "+env.scene.tunnel_width_m=[0.1,0.2]",
                         f"hydra.run.dir={tmp_path}/run2"], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "tunnel_width_m" in p.stderr and "Traceback" not in p.stderr
+    assert p.stdout.strip().splitlines()[-1] == "torch imported: False"
     assert not (tmp_path / "run2" / "metrics.csv").exists()
 
 
