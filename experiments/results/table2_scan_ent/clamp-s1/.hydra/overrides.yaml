@@ -1,0 +1,5 @@
+- +experiment=table2_scan_ent
+- reward=clamp
+- seed=1
+- progress=false
+- budget.learner_threads=1

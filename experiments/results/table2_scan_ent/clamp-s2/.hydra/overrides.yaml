@@ -1,0 +1,5 @@
+- +experiment=table2_scan_ent
+- reward=clamp
+- seed=2
+- progress=false
+- budget.learner_threads=1
