@@ -28,7 +28,7 @@ from wbc.agent.learner import PPOLearner, Sizes
 from wbc.curriculum.curricula import Curricula
 from wbc.demos import record_library
 from wbc.envs.batched import make_batched_env, make_worker_env
-from wbc.envs.config import WBCEnvCfg, env_cfg  # noqa: F401  (env_cfg: also wbc.train's, for its callers)
+from wbc.envs.config import WBCEnvCfg, env_cfg
 from wbc.envs.prefetch import PrefetchCollector
 from wbc.envs.wbc_env import TERMINATIONS
 from wbc.runlog import (CHECKPOINT_VERSION, FORK_MAY_CHANGE, CheckpointError, ForeignCheckpointError, RunLock, RunLog,

@@ -364,8 +364,6 @@ class ActorCritic:
         return self.policy_net(self.common_net(obs))
 
 
-
-
 def make_actor_critic(obs_low, obs_high, n_dims: int = 5, n_bins: int = 5, cfg: NetConfig = NetConfig(), *,
                       net: str = "paper", obs_norm: str = "box", init: str = "default", obs_clip: float = 10.0,
                       mlp_hidden: tuple[int, ...] = (64, 64), fused_scan_inference: bool = True) -> ActorCritic:
