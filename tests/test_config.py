@@ -9,6 +9,8 @@ from hydra.errors import HydraException
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+import warm_cli  # tests/warm_cli.py: the commands forked from a warm interpreter
+
 from wbc import config as schema
 
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
@@ -178,10 +180,10 @@ def test_cli_bad_value_fails_fast_without_traceback(tmp_path):
 
 
 def test_cli_help_and_cfg_job():
-    p = subprocess.run([sys.executable, "-m", "wbc.run", "--help"], capture_output=True, text=True, timeout=120)
+    p = warm_cli.run([sys.executable, "-m", "wbc.run", "--help"], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0 and "reward: baseline, clamp" in p.stdout
-    p = subprocess.run([sys.executable, "-m", "wbc.run", "--cfg", "job", "reward=baseline"], capture_output=True,
-                       text=True, timeout=120)
+    p = warm_cli.run([sys.executable, "-m", "wbc.run", "--cfg", "job", "reward=baseline"], capture_output=True,
+                     text=True, timeout=120)
     assert p.returncode == 0 and "joint_limit: -20.0" in p.stdout
 
 

@@ -1,9 +1,10 @@
 import json
-import subprocess
 import sys
 
 import pytest
 import torch
+
+import warm_cli  # tests/warm_cli.py: the commands forked from a warm interpreter
 
 from wbc.agent.models import actor_critic_for
 from wbc.confio import load_option
@@ -145,15 +146,15 @@ def test_learned_policy_sampled_and_greedy_reproducible(tiny_checkpoint, tmp_pat
 
 def test_cli_scripted_and_bad_input(tmp_path):
     out = tmp_path / "s.json"
-    p = subprocess.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap", "tolerances=[0.05]",
-                        "episodes=1", "workers=1", f"out={out}"], capture_output=True, text=True, timeout=300)
+    p = warm_cli.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap", "tolerances=[0.05]",
+                      "episodes=1", "workers=1", f"out={out}"], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
     assert json.loads(out.read_text())["results"]["scripted"]["0.05"]["episodes"] == 1
-    p = subprocess.run([sys.executable, "-m", "wbc.evaluate", "run=/nonexistent"], capture_output=True, text=True,
-                       timeout=120)
+    p = warm_cli.run([sys.executable, "-m", "wbc.evaluate", "run=/nonexistent"], capture_output=True, text=True,
+                     timeout=120)
     assert p.returncode == 2 and "does not exist" in p.stderr and "Traceback" not in p.stderr
-    p = subprocess.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap", "tolerances=[-1]"],
-                       capture_output=True, text=True, timeout=120)
+    p = warm_cli.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap", "tolerances=[-1]"],
+                     capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "tolerances" in p.stderr
 
 
@@ -162,20 +163,20 @@ def test_cli_scene_override_changes_one_layout_factor(tmp_path):
     given depth range only (the other ranges kept), the override recorded; it needs out=, and an unknown field is
     named before any episode runs."""
     out = tmp_path / "shallow.json"
-    p = subprocess.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap_test", "tolerances=[0.5]",
-                        "episodes=3", "workers=1", "+scene.goal_depth_m=[0.55,0.58]", "bins=[goal_depth_m,tunnel_width_m]",
-                        f"out={out}"], capture_output=True, text=True, timeout=300)
+    p = warm_cli.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap_test", "tolerances=[0.5]",
+                      "episodes=3", "workers=1", "+scene.goal_depth_m=[0.55,0.58]", "bins=[goal_depth_m,tunnel_width_m]",
+                      f"out={out}"], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
     e = json.loads(out.read_text())
     assert e["scene_overrides"] == {"goal_depth_m": [0.55, 0.58]}
     rows = e["results"]["scripted"]["0.5"]["episode_rows"]
     assert len(rows) == 3 and all(0.55 - 1e-9 <= r["goal_depth_m"] <= 0.58 + 1e-9 for r in rows)
     assert len({round(r["tunnel_width_m"], 6) for r in rows}) > 1  # the test's width range still drawn
-    p = subprocess.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap_test",
-                        "+scene.goal_depth_m=[0.55,0.58]"], capture_output=True, text=True, timeout=120)
+    p = warm_cli.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap_test",
+                      "+scene.goal_depth_m=[0.55,0.58]"], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "out=" in p.stderr and "Traceback" not in p.stderr
-    p = subprocess.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap_test",
-                        "+scene.goal_dpth_m=[0.5,0.6]", f"out={tmp_path / 'x.json'}"], capture_output=True, text=True,
-                       timeout=120)
+    p = warm_cli.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap_test",
+                      "+scene.goal_dpth_m=[0.5,0.6]", f"out={tmp_path / 'x.json'}"], capture_output=True, text=True,
+                     timeout=120)
     assert p.returncode == 2 and "goal_dpth_m" in p.stderr and "Traceback" not in p.stderr
     assert not (tmp_path / "x.json").exists()

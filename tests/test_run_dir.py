@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+import warm_cli  # tests/warm_cli.py: the commands forked from a warm interpreter
+
 from wbc.run import EXIT_INTERRUPTED
 from wbc.runlog import MetricsCSV, RunDirLocked, RunLock
 
@@ -19,8 +21,8 @@ SMOKE = ["protocol=paper", "budget=smoke", "progress=false", "logger=csv", "agen
 
 
 def wbc_run(run_dir: Path, *overrides, timeout=300, **kw):
-    return subprocess.run([sys.executable, "-m", "wbc.run", *SMOKE, *overrides, f"hydra.run.dir={run_dir}"],
-                          capture_output=True, text=True, timeout=timeout, **kw)
+    return warm_cli.run([sys.executable, "-m", "wbc.run", *SMOKE, *overrides, f"hydra.run.dir={run_dir}"],
+                        capture_output=True, text=True, timeout=timeout, **kw)
 
 
 def rows(path: Path):
@@ -52,8 +54,8 @@ def test_lock_refuses_a_second_process_with_one_line_and_a_dead_holders_lock_is_
 
 def test_sigterm_checkpoints_exits_75_and_the_run_resumes(tmp_path):
     d = tmp_path / "run"
-    p = subprocess.Popen([sys.executable, "-m", "wbc.run", *SMOKE, "budget.frames=100000",
-                          f"hydra.run.dir={d}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = warm_cli.popen([sys.executable, "-m", "wbc.run", *SMOKE, "budget.frames=100000",
+                       f"hydra.run.dir={d}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 240
     while time.time() < deadline and not ((d / "metrics.csv").is_file() and len(rows(d / "metrics.csv")) >= 2):
         time.sleep(0.5)
@@ -66,8 +68,8 @@ def test_sigterm_checkpoints_exits_75_and_the_run_resumes(tmp_path):
     state = torch.load(d / "checkpoints" / "latest.pt", weights_only=True)
     done = rows(d / "metrics.csv")
     assert int(done[-1]["iteration"]) == state["iteration"]  # the last row is the checkpointed iteration
-    r = subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", f"budget.frames={state['frames'] + 1024}"],
-                       capture_output=True, text=True, timeout=300)
+    r = warm_cli.run([sys.executable, "-m", "wbc.run", f"resume={d}", f"budget.frames={state['frames'] + 1024}"],
+                     capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     after = rows(d / "metrics.csv")
     assert [int(x["iteration"]) for x in after] == list(range(1, state["iteration"] + 3))
@@ -84,8 +86,8 @@ def test_torn_and_missing_csvs_are_repaired_with_a_warning(tmp_path):
                      "not a number)"]
     assert [int(x["iteration"]) for x in rows(d / "metrics.csv")] == [1, 2]
     (d / "episodes.csv").unlink()
-    r = subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", "budget.frames=1536"], capture_output=True,
-                       text=True, timeout=300)
+    r = warm_cli.run([sys.executable, "-m", "wbc.run", f"resume={d}", "budget.frames=1536"], capture_output=True,
+                     text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "warning: resume: episodes.csv is missing: its rows up to frame 1024 are lost" in r.stderr
 
@@ -101,8 +103,8 @@ def test_unwritable_train_log_warns_once_and_the_run_succeeds(tmp_path):
 
 
 def test_multirun_runs_every_valid_job_and_lists_the_bad_ones(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "wbc.run", "-m", *SMOKE, "budget.frames=512", "seed=-1,0,-2",
-                        f"hydra.sweep.dir={tmp_path}"], capture_output=True, text=True, timeout=300)
+    r = warm_cli.run([sys.executable, "-m", "wbc.run", "-m", *SMOKE, "budget.frames=512", "seed=-1,0,-2",
+                      f"hydra.sweep.dir={tmp_path}"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 2
     lines = r.stderr.splitlines()
     i = lines.index("multirun: 2 job(s) failed, the others ran:")
@@ -113,9 +115,9 @@ def test_multirun_runs_every_valid_job_and_lists_the_bad_ones(tmp_path):
 
 
 def test_evaluation_refuses_duplicate_tolerances_and_caps_its_workers(tmp_path, monkeypatch):
-    r = subprocess.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap",
-                        "tolerances=[0.05,0.05]", "episodes=2", f"out={tmp_path / 'e.json'}"], capture_output=True,
-                       text=True, timeout=120)
+    r = warm_cli.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap",
+                      "tolerances=[0.05,0.05]", "episodes=2", f"out={tmp_path / 'e.json'}"], capture_output=True,
+                     text=True, timeout=120)
     assert r.returncode == 2 and "error: tolerances=[0.05, 0.05]: a tolerance appears twice" in r.stderr
     import wbc.evaluation as ev
 
@@ -155,8 +157,8 @@ def test_a_resumed_run_equals_the_uninterrupted_one_bit_for_bit(tmp_path, layout
     whole, parts = tmp_path / "whole", tmp_path / "parts"
     assert wbc_run(whole, "budget.frames=3072", *common).returncode == 0
     assert wbc_run(parts, "budget.frames=1536", *common).returncode == 0
-    r = subprocess.run([sys.executable, "-m", "wbc.run", f"resume={parts}", "budget.frames=3072"],
-                       capture_output=True, text=True, timeout=300)
+    r = warm_cli.run([sys.executable, "-m", "wbc.run", f"resume={parts}", "budget.frames=3072"],
+                     capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "the sims continue their episodes" in (parts / "train.log").read_text()
     for name in ("metrics.csv", "episodes.csv"):

@@ -1,10 +1,11 @@
 """`python -m wbc.select`: a run's checkpoint chosen on validation episodes, then only that one evaluated."""
 
 import json
-import subprocess
 import sys
 
 import pytest
+
+import warm_cli  # tests/warm_cli.py: the commands forked from a warm interpreter
 
 from wbc.select import score
 
@@ -12,8 +13,8 @@ SMOKE = ["protocol=paper", "budget=smoke", "progress=false", "logger=csv", "agen
 
 
 def _select(run, *overrides, timeout=600):
-    return subprocess.run([sys.executable, "-m", "wbc.select", f"run={run}", "workers=1", *overrides],
-                          capture_output=True, text=True, timeout=timeout)
+    return warm_cli.run([sys.executable, "-m", "wbc.select", f"run={run}", "workers=1", *overrides],
+                        capture_output=True, text=True, timeout=timeout)
 
 
 def test_score_prefers_mean_validation_success_then_the_later_checkpoint():
@@ -29,8 +30,8 @@ def test_score_prefers_mean_validation_success_then_the_later_checkpoint():
 def smoke_run(tmp_path_factory):
     """A smoke training with a numbered checkpoint every iteration (iter_000001..4: 512 frames each)."""
     run = tmp_path_factory.mktemp("select") / "run"
-    p = subprocess.run([sys.executable, "-m", "wbc.run", *SMOKE, f"hydra.run.dir={run}"], capture_output=True,
-                       text=True, timeout=600)
+    p = warm_cli.run([sys.executable, "-m", "wbc.run", *SMOKE, f"hydra.run.dir={run}"], capture_output=True,
+                     text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-2000:]
     assert len(list((run / "checkpoints").glob("iter_*.pt"))) == 4
     return run

@@ -12,12 +12,15 @@ from pathlib import Path
 import pytest
 import torch
 
+import warm_cli  # tests/warm_cli.py: the commands forked from a warm interpreter
+
 SMOKE = ["protocol=paper", "budget=smoke", "progress=false"]  # the pipeline under the paper's defaults
 
 
-def run(tmp: Path, *overrides, timeout=300):
-    p = subprocess.run([sys.executable, "-m", "wbc.run", *SMOKE, *overrides, f"hydra.run.dir={tmp}"],
-                       capture_output=True, text=True, timeout=timeout)
+def run(tmp: Path, *overrides, timeout=300, cold=False):
+    """One `python -m wbc.run` (cold: in a fresh interpreter, not forked from tests/warm_cli.py's server)."""
+    argv = [sys.executable, "-m", "wbc.run", *SMOKE, *overrides, f"hydra.run.dir={tmp}"]
+    p = (subprocess.run if cold else warm_cli.run)(argv, capture_output=True, text=True, timeout=timeout)
     assert p.returncode == 0, p.stderr[-3000:]
     return p
 
@@ -27,11 +30,17 @@ def rows(run_dir: Path):
         return list(csv.DictReader(f))
 
 
-@pytest.mark.parametrize("env", ["gap", "gap_test", "corridor"])
-@pytest.mark.parametrize("reward", ["clamp", "baseline"])
+# each env and each reward once in the default suite (tests/envs/test_golden.py steps every env under every reward);
+# the rest of the product under `slow`
+SMOKE_CELLS = [("gap", "clamp"), ("gap_test", "baseline"), ("corridor", "clamp")]
+
+
+@pytest.mark.parametrize("env,reward", [
+    pytest.param(e, r, marks=() if (e, r) in SMOKE_CELLS else pytest.mark.slow)
+    for e in ("gap", "gap_test", "corridor") for r in ("clamp", "baseline")])
 def test_smoke_run_writes_everything(tmp_path, env, reward):
     d = tmp_path / "run"
-    run(d, f"env={env}", f"reward={reward}", "budget.frames=1024")
+    run(d, f"env={env}", f"reward={reward}", "budget.frames=1024", cold=(env, reward) == ("gap", "clamp"))
     r = rows(d)
     assert [int(x["iteration"]) for x in r] == [1, 2] and int(r[-1]["frames"]) == 1024
     for col in ("frames", "adr/tolerance", "train/success_rate", "loss/loss_objective", "train/kl_approx",
@@ -77,7 +86,7 @@ def test_sigkill_then_resume_continues_to_the_same_budget(tmp_path):
     d = tmp_path / "run"
     args = [sys.executable, "-m", "wbc.run", *SMOKE, "budget.frames=4096", "logger=csv", "checkpoint_every=2",
             "checkpoint_keep=2", f"hydra.run.dir={d}"]
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = warm_cli.popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     latest = d / "checkpoints" / "latest.pt"
     deadline = time.time() + 240
     while time.time() < deadline and not latest.exists():
@@ -87,8 +96,8 @@ def test_sigkill_then_resume_continues_to_the_same_budget(tmp_path):
     proc.wait()
     before = torch.load(latest, weights_only=True)
     assert before["frames"] < 4096, "the run finished before it could be killed"
-    p = subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", "progress=false"], capture_output=True,
-                       text=True, timeout=300)
+    p = warm_cli.run([sys.executable, "-m", "wbc.run", f"resume={d}", "progress=false"], capture_output=True,
+                     text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]
     after = torch.load(latest, weights_only=True)
     assert after["frames"] == 4096 and after["iteration"] == 8
@@ -186,8 +195,8 @@ def test_resume_of_a_run_stored_before_a_reward_key_existed(tmp_path):
     cfg = yaml.safe_load(stored.read_text())
     del cfg["reward"]["path_progress"]
     stored.write_text(yaml.safe_dump(cfg))
-    p = subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", "budget.frames=1024", "progress=false"],
-                       capture_output=True, text=True, timeout=300)
+    p = warm_cli.run([sys.executable, "-m", "wbc.run", f"resume={d}", "budget.frames=1024", "progress=false"],
+                     capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]
     assert torch.load(latest, weights_only=True)["frames"] == 1024
 
@@ -214,16 +223,16 @@ def test_fork_continues_another_runs_checkpoint_with_a_new_adr(tmp_path):
     assert d["config"]["fork"] == str(src) and d["frames"] == 2048
     # the observation statistics kept counting from the source's
     assert float(d["model"]["module.0.module.count"]) == pytest.approx(float(s["model"]["module.0.module.count"]) + 1024)
-    bad = subprocess.run([sys.executable, "-m", "wbc.run", *SMOKE, f"fork={tmp_path / 'nowhere'}",
-                          f"hydra.run.dir={tmp_path / 'x'}"], capture_output=True, text=True, timeout=120)
+    bad = warm_cli.run([sys.executable, "-m", "wbc.run", *SMOKE, f"fork={tmp_path / 'nowhere'}",
+                        f"hydra.run.dir={tmp_path / 'x'}"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "fork=" in bad.stderr
     # a forked run resumes from its own checkpoint, also where the fork's source is gone (a committed run)
     src.rename(tmp_path / "gone")
     with gzip.open(dst / "metrics.csv.gz", "wb") as f:  # its curve committed compressed too
         f.write((dst / "metrics.csv").read_bytes())
     (dst / "metrics.csv").unlink()
-    subprocess.run([sys.executable, "-m", "wbc.run", f"resume={dst}", "budget.frames=3072"], capture_output=True,
-                   text=True, timeout=300, check=True)
+    warm_cli.run([sys.executable, "-m", "wbc.run", f"resume={dst}", "budget.frames=3072"], capture_output=True,
+                 text=True, timeout=300, check=True)
     # the resume unpacked the curve and appended to it: one plain file holds every iteration
     assert not (dst / "metrics.csv.gz").exists()
     assert rows(dst)[:4] == b and int(rows(dst)[-1]["frames"]) == 3072
@@ -239,8 +248,8 @@ def test_fork_may_change_the_scene_ranges_a_resume_may_not(tmp_path):
     d = torch.load(dst / "checkpoints" / "latest.pt", weights_only=True)
     assert d["frames"] == 2048 and d["config"]["env"]["scene"]["tunnel_width_m"] == [0.36, 0.42]
     assert "fork: the source trained with env.scene={}" in (dst / "train.log").read_text()
-    p = subprocess.run([sys.executable, "-m", "wbc.run", f"resume={src}", "budget.frames=2048", "progress=false",
-                        "+env.scene.tunnel_width_m=[0.36,0.42]"], capture_output=True, text=True, timeout=300)
+    p = warm_cli.run([sys.executable, "-m", "wbc.run", f"resume={src}", "budget.frames=2048", "progress=false",
+                      "+env.scene.tunnel_width_m=[0.36,0.42]"], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0 and "ignored overrides: +env.scene.tunnel_width_m=[0.36,0.42]" in p.stderr
     assert torch.load(src / "checkpoints" / "latest.pt", weights_only=True)["config"]["env"]["scene"] == {}
 
@@ -276,8 +285,8 @@ def test_curriculum_schedule_reaches_both_workers_and_resumes(tmp_path):
     assert 25 in lengths and lengths <= {25, 38}  # 1.0 s and 1.5 s at 0.04 s per step
     state = torch.load(d / "checkpoints" / "latest.pt", weights_only=True)
     assert state["curricula"]["timeout"]["value"] == 2.0
-    subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", "budget.frames=1536"], capture_output=True,
-                   text=True, timeout=300, check=True)
+    warm_cli.run([sys.executable, "-m", "wbc.run", f"resume={d}", "budget.frames=1536"], capture_output=True,
+                 text=True, timeout=300, check=True)
     assert [float(x["curriculum/timeout"]) for x in rows(d)][4:] == [2.0, 2.0]
 
 
@@ -297,8 +306,8 @@ def test_the_take_off_trigger_switches_lr_and_entropy_once_and_resumes_switched(
     assert float(r[first - 1]["entropy_coef"]) == pytest.approx(0.00376, rel=1e-3)
     assert float(r[first]["entropy_coef"]) == pytest.approx(5e-4)
     assert all(float(x["adr/tolerance"]) == 3.0 for x in r[:first + 1])  # the ADR waited for the trigger
-    subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", "budget.frames=3072"], capture_output=True,
-                   text=True, timeout=300, check=True)
+    warm_cli.run([sys.executable, "-m", "wbc.run", f"resume={d}", "budget.frames=3072"], capture_output=True,
+                 text=True, timeout=300, check=True)
     # the trigger also switched the KL-adaptive lr on (target 0.003): from 5e-5 the lr moves in steps of 1.5x and never
     # above it, before and after the resume
     steps = [5e-5 / 1.5 ** k for k in range(12)]
@@ -320,8 +329,8 @@ def test_the_kl_adaptive_lr_follows_each_updates_kl_and_is_switched_on_at_a_resu
     run(d, "agent=ppo_fast", "logger=csv", "budget.frames=1024")
     assert [float(x["lr"]) for x in rows(d)] == [2.5e-4, 2.5e-4]
     for frames in (2560, 3584):
-        subprocess.run([sys.executable, "-m", "wbc.run", f"resume={d}", f"budget.frames={frames}",
-                        "agent.desired_kl=1e-12"], capture_output=True, text=True, timeout=300, check=True)
+        warm_cli.run([sys.executable, "-m", "wbc.run", f"resume={d}", f"budget.frames={frames}",
+                      "agent.desired_kl=1e-12"], capture_output=True, text=True, timeout=300, check=True)
     lrs = [float(x["lr"]) for x in rows(d)][2:]
     assert lrs == pytest.approx([2.5e-4 / 1.5 ** k for k in range(5)])
     assert torch.load(d / "checkpoints" / "latest.pt", weights_only=True)["lr_scale"] == pytest.approx(1.5 ** -5)

@@ -1,6 +1,7 @@
 import json
-import subprocess
 import sys
+
+import warm_cli  # tests/warm_cli.py: the commands forked from a warm interpreter
 
 from wbc.evaluation import evaluate
 
@@ -15,9 +16,9 @@ def test_gap_controller_solves_gap_env_at_5cm():
 
 def test_scripted_evaluation_command_writes_json(tmp_path):
     out = tmp_path / "s.json"
-    p = subprocess.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap", "tolerances=[0.05]",
-                        "episodes=1", "workers=1", "reward=baseline", f"out={out}"], capture_output=True, text=True,
-                       timeout=300)
+    p = warm_cli.run([sys.executable, "-m", "wbc.evaluate", "policy=scripted", "eval_env=gap", "tolerances=[0.05]",
+                      "episodes=1", "workers=1", "reward=baseline", f"out={out}"], capture_output=True, text=True,
+                     timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
     payload = json.loads(out.read_text())
     assert payload["results"]["scripted"]["0.05"]["episodes"] == 1
