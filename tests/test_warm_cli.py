@@ -34,17 +34,25 @@ def test_output_and_status_match_a_fresh_interpreter(tmp_path):
     assert warm.returncode == cold.returncode == 2 and warm.stderr == cold.stderr and "missing" in warm.stderr
 
 
-def test_forked_command_is_a_process_of_its_own():
-    # its own pid, signalled like a subprocess: SIGKILL reads as -9; an unknown module as python's status 1
+def test_forked_command_is_a_process_of_its_own(tmp_path, monkeypatch):
+    # its own pid, signalled like a subprocess: SIGKILL reads as -9
     p = warm_cli.popen([sys.executable, "-m", "wbc.run", "--help"], stdout=subprocess.DEVNULL)
     assert p.pid != os.getpid() and p.wait(timeout=300) == 0
     p = warm_cli.popen([sys.executable, "-m", "wbc.run", "budget=smoke", "progress=false", "budget.frames=100000",
-                        "hydra.run.dir=/dev/null/x"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                        f"hydra.run.dir={tmp_path}/run"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     time.sleep(0.5)
     p.kill()
     assert p.wait(timeout=60) == -signal.SIGKILL
-    r = warm_cli.run([sys.executable, "-m", "wbc.no_such_module"], capture_output=True, text=True, timeout=60)
-    assert r.returncode == 1 and "No module named wbc.no_such_module" in r.stderr
+    # an unknown module: python's line and status 1; an uncaught exception: its traceback, status 1, the output
+    # printed before it, and an atexit handler run
+    warm, cold = _both([sys.executable, "-m", "wbc.no_such_module"])
+    assert warm.returncode == cold.returncode == 1 and warm.stderr == cold.stderr and "No module named" in warm.stderr
+    (tmp_path / "wbc_boom.py").write_text("import atexit\natexit.register(print, 'atexit ran')\nprint('before')\n"
+                                          "raise RuntimeError('boom')\n")
+    monkeypatch.setattr(warm_cli, "MODULES", ("wbc.", "wbc_boom"))
+    warm, cold = _both([sys.executable, "-m", "wbc_boom"], cwd=tmp_path)
+    assert warm.returncode == cold.returncode == 1 and warm.stdout == cold.stdout == "before\natexit ran\n"
+    assert warm.stderr.splitlines()[-1] == cold.stderr.splitlines()[-1] == "RuntimeError: boom"
     with pytest.raises(subprocess.TimeoutExpired):
         warm_cli.run([sys.executable, "-m", "wbc.run", "budget=smoke", "budget.frames=100000"], timeout=0.5,
                      capture_output=True)

@@ -3,13 +3,14 @@
 An end-to-end test starts a real process for the command it checks, and most of a short run's seconds went to
 importing torch, TensorDict (which imports torch._dynamo) and TorchRL: about 7 s alone on the 2-core box, 20 s beside
 two trainings. Here a server, started once per pytest worker, imports them once, and every command is a fork of it
-that runs its module as `python -m` does (`runpy.run_module(name, run_name="__main__")`, then the interpreter's own
-exit: atexit handlers, an uncaught exception's traceback and status 1, `sys.exit`'s status). The forked process has
+that runs its module as `python -m` does (`runpy.run_module(name, run_name="__main__")`, then the interpreter's
+exit: `sys.exit`'s status, an uncaught exception's traceback and status 1, non-daemon threads joined, atexit handlers,
+the streams flushed; only the teardown of every module is skipped, see `_exit`). The forked process has
 its own pid (tests signal it), argv, working directory, environment, stdin, stdout and stderr; the server reports its
 wait status, so a process killed by a signal reads as `-signum`, as with `subprocess`.
 
-`run` and `popen` take the argument list a test would give `subprocess` (`[sys.executable, "-m", module, ...]`) and
-fall back to `subprocess` for anything else (`-c` code, scripts) and wherever `WBC_TEST_WARM=0`, which runs every
+`run` and `popen` take the argument list a test would give `subprocess` (`[sys.executable, "-m", "wbc.<module>", ...]`)
+and fall back to `subprocess` for anything else (`-c` code, scripts) and wherever `WBC_TEST_WARM=0`, which runs every
 command in a fresh interpreter (for checking that the two agree). `stdout=PIPE` / `capture_output` are collected in
 temporary files and read when the process has ended: a test that must read a line while the command runs uses
 `subprocess` itself. What a fork shares with its server and a fresh interpreter does not: the modules already
@@ -17,12 +18,15 @@ imported (a module that reads an environment variable at import time sees the se
 prints when imported, such as pybullet's build line, is printed once, by the server) and the string hash seed.
 
 The server imports, and loads two compiled kernels on toy inputs; it runs no torch computation, so no thread pool
-exists to be lost in the fork.
+exists to be lost in the fork; then it freezes its objects out of the garbage collector's reach (`gc.freeze`), so
+that a fork's collections do not walk, and copy, the server's heap.
 """
 
 from __future__ import annotations
 
 import atexit
+import gc
+import importlib.util
 import io
 import json
 import os
@@ -36,6 +40,7 @@ import threading
 
 PRELOAD = ("torch", "tensordict", "torchrl.collectors", "torchrl.objectives", "wandb", "hydra", "wbc.train",
            "wbc.evaluation", "wbc.confio", "matplotlib.pyplot", "pandas")  # TensorDict.from_any imports pandas
+MODULES = ("wbc.",)  # the modules (name prefixes) whose `python -m` is forked; anything else runs cold
 PIPE, DEVNULL = subprocess.PIPE, subprocess.DEVNULL
 
 
@@ -69,6 +74,7 @@ def _serve(sock_path: str):
         except ImportError:  # an optional package (pandas) that is not installed
             pass
     _warm_kernels()
+    gc.freeze()  # what the server holds is never collected, so a fork's collections neither scan nor copy it
     srv = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
     srv.bind(sock_path)
     srv.listen(8)
@@ -144,16 +150,51 @@ def _child(job: dict):
                                             errors=old.errors, line_buffering=os.isatty(fd) or name == "stderr"))
     sys.__stdout__, sys.__stderr__ = sys.stdout, sys.stderr
     prof = os.environ.get("WBC_TEST_WARM_PROFILE")  # a file for cProfile's stats of this command
-    if not prof:
-        runpy.run_module(module, run_name="__main__", alter_sys=True)
-        return
-    import cProfile
-
-    p = cProfile.Profile()
+    code = 0
+    if importlib.util.find_spec(module) is None:  # what `python -m` says of a module that does not exist
+        print(f"{sys.executable}: No module named {module}", file=sys.stderr)
+        _exit(1)
     try:
-        p.runcall(runpy.run_module, module, run_name="__main__", alter_sys=True)
-    finally:
-        p.dump_stats(prof)
+        if not prof:
+            runpy.run_module(module, run_name="__main__", alter_sys=True)
+        else:
+            import cProfile
+
+            p = cProfile.Profile()
+            try:
+                p.runcall(runpy.run_module, module, run_name="__main__", alter_sys=True)
+            finally:
+                p.dump_stats(prof)
+    except SystemExit as e:  # as the interpreter reads sys.exit's argument
+        if e.code is None or isinstance(e.code, int):
+            code = e.code or 0
+        else:
+            print(e.code, file=sys.stderr)
+            code = 1
+    except BaseException as e:  # an uncaught exception: its traceback and status 1 (KeyboardInterrupt: SIGINT)
+        sys.excepthook(type(e), e, e.__traceback__)
+        code = -signal.SIGINT if isinstance(e, KeyboardInterrupt) else 1
+    _exit(code)
+
+
+def _exit(code: int):
+    """The interpreter's exit up to its teardown: non-daemon threads joined, atexit handlers, a garbage collection
+    (finalisers of what is unreachable), the streams flushed. Tearing down the modules the server imported took
+    5.4 s a fork here beside two trainings (0.25 s without), and nothing a command writes depends on it."""
+    for t in threading.enumerate():
+        if t is not threading.main_thread() and not t.daemon:
+            t.join()
+    atexit._run_exitfuncs()
+    gc.collect()
+    for f in (sys.stdout, sys.stderr):
+        try:
+            f.flush()
+        except (OSError, ValueError):
+            pass
+    if code < 0:  # ended by a signal, as CPython does for an uncaught KeyboardInterrupt
+        signal.signal(-code, signal.SIG_DFL)
+        os.kill(os.getpid(), -code)
+    os._exit(code & 0xFF)
 
 
 # ---------------------------------------------------------------------------------------------------- the client
@@ -282,7 +323,7 @@ class Process:
 
 def _module(argv) -> tuple[str, list[str]] | None:
     argv = [str(a) for a in argv]
-    if len(argv) >= 3 and argv[0] == sys.executable and argv[1] == "-m" and argv[2].startswith("wbc."):
+    if len(argv) >= 3 and argv[0] == sys.executable and argv[1] == "-m" and argv[2].startswith(MODULES):
         return argv[2], argv[3:]
     return None
 
