@@ -239,15 +239,17 @@ def seed_aggregate(vals: list[float], reps: int = BOOTSTRAP_REPS, seed: int = 0)
     pytest's captured streams of later tests failed ("I/O operation on closed file"; cause not found)."""
     import numpy as np
     from rliable import metrics
+    from scipy.stats import trim_mean
 
     scores = np.asarray(vals, dtype=np.float64).reshape(-1, 1)  # runs x tasks (one cell = one task)
-
-    def stats(s: np.ndarray) -> np.ndarray:
-        return np.array([metrics.aggregate_mean(s), metrics.aggregate_iqm(s)])
-
-    rng = np.random.default_rng(seed)
-    boot = np.array([stats(scores[rng.integers(0, len(scores), len(scores))]) for _ in range(reps)])
-    (mean, iqm), (lo, hi) = stats(scores), np.percentile(boot, [2.5, 97.5], axis=0)
+    n = len(scores)
+    # every resample at once: the same draws as one `integers(0, n, n)` per resample, and per resample the same
+    # numbers as rliable's aggregate_mean / aggregate_iqm (a trimmed mean cutting 25 % at each end); a test holds
+    # both to the per-resample loop. One call per resample cost 2.5 ms in scipy's wrapper, 12 s per cell.
+    drawn = scores[np.random.default_rng(seed).integers(0, n, (reps, n)), 0]
+    boot = np.stack([drawn.mean(axis=1), trim_mean(drawn, 0.25, axis=1)], axis=1)
+    (mean, iqm), (lo, hi) = (metrics.aggregate_mean(scores), metrics.aggregate_iqm(scores)), \
+        np.percentile(boot, [2.5, 97.5], axis=0)
     return {"mean": float(mean), "mean_ci95": [float(lo[0]), float(hi[0])], "iqm": float(iqm),
             "iqm_ci95": [float(lo[1]), float(hi[1])]}
 

@@ -148,6 +148,23 @@ def test_seed_aggregate_iqm_trims_the_outer_quarters():
     assert np.random.random() == before  # numpy's global generator is left as it was
 
 
+@pytest.mark.parametrize("vals", [[0.2, 0.9], [0.1, 0.5, 0.55], [0.0, 0.5, 0.6, 1.0, 0.3]])
+def test_seed_aggregate_equals_rliables_statistics_per_resample(vals):
+    """All resamples drawn at once give the draws and the numbers of one rliable call per resample."""
+    from rliable import metrics
+
+    a = tables.seed_aggregate(vals, reps=300, seed=3)
+    scores = np.asarray(vals).reshape(-1, 1)
+    rng = np.random.default_rng(3)
+    boot = []
+    for _ in range(300):
+        s = scores[rng.integers(0, len(scores), len(scores))]
+        boot.append([metrics.aggregate_mean(s), metrics.aggregate_iqm(s)])
+    lo, hi = np.percentile(np.array(boot), [2.5, 97.5], axis=0)
+    assert a == {"mean": metrics.aggregate_mean(scores), "mean_ci95": [lo[0], hi[0]],
+                 "iqm": metrics.aggregate_iqm(scores), "iqm_ci95": [lo[1], hi[1]]}
+
+
 def test_reward_difference_holds_seeds_and_layouts_in_its_interval():
     same = tables.reward_difference([(50, 100)] * 3, [(50, 100)] * 3, reps=4000)
     assert same["diff"] == 0 and same["ci95"][0] < 0 < same["ci95"][1] and same["verdict"] == "not distinguishable"
