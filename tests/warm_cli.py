@@ -27,7 +27,6 @@ from __future__ import annotations
 import atexit
 import gc
 import importlib.util
-import io
 import json
 import os
 import selectors
@@ -129,7 +128,7 @@ def _kill(pid: int):
 
 
 def _child(job: dict):
-    """Become `python -m <module> <args>` in this process (the interpreter's normal exit follows)."""
+    """Become `python -m <module> <args>` in this process, and end as its interpreter would (`_exit`)."""
     import runpy
 
     for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGCHLD, signal.SIGUSR1, signal.SIGUSR2):
@@ -146,8 +145,9 @@ def _child(job: dict):
     for name in ("stdout", "stderr"):  # fresh streams on fds 1 and 2, buffered as a fresh interpreter's are
         old = getattr(sys, name)
         fd = 1 if name == "stdout" else 2
-        setattr(sys, name, io.TextIOWrapper(io.FileIO(fd, "w", closefd=False), encoding=old.encoding,
-                                            errors=old.errors, line_buffering=os.isatty(fd) or name == "stderr"))
+        line = os.isatty(fd) or name == "stderr"
+        setattr(sys, name, open(fd, "w", buffering=1 if line else -1, encoding=old.encoding, errors=old.errors,
+                                closefd=False))
     sys.__stdout__, sys.__stderr__ = sys.stdout, sys.stderr
     prof = os.environ.get("WBC_TEST_WARM_PROFILE")  # a file for cProfile's stats of this command
     code = 0
