@@ -25,23 +25,24 @@ import warm_cli  # noqa: E402
 
 from wbc.runlog import machine_record  # noqa: E402
 
-# what the end-to-end tests run most: a bad value, a two-iteration smoke run, a scripted evaluation
+# what the end-to-end tests run most, each with the exit status it must end with: a bad value (2), a two-iteration
+# smoke run and a scripted evaluation (0)
 COMMANDS = {
-    "bad_value": ["-m", "wbc.run", "agent.lr=-1", "hydra.run.dir={tmp}/bad"],
-    "smoke_run": ["-m", "wbc.run", "protocol=paper", "budget=smoke", "progress=false", "logger=csv",
-                  "budget.frames=1024", "hydra.run.dir={tmp}/smoke"],
-    "scripted_eval": ["-m", "wbc.evaluate", "policy=scripted", "eval_env=gap", "tolerances=[0.05]", "episodes=1",
-                      "workers=1", "out={tmp}/eval.json"],
+    "bad_value": (2, ["-m", "wbc.run", "agent.lr=-1", "hydra.run.dir={tmp}/bad"]),
+    "smoke_run": (0, ["-m", "wbc.run", "protocol=paper", "budget=smoke", "progress=false", "logger=csv",
+                      "budget.frames=1024", "hydra.run.dir={tmp}/smoke"]),
+    "scripted_eval": (0, ["-m", "wbc.evaluate", "policy=scripted", "eval_env=gap", "tolerances=[0.05]", "episodes=1",
+                          "workers=1", "out={tmp}/eval.json"]),
 }
 
 
-def _time(runner, argv) -> float:
+def _time(runner, argv, status: int) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
         p = runner([sys.executable, *(a.format(tmp=tmp) for a in argv)], capture_output=True, text=True, timeout=600)
         seconds = time.perf_counter() - t
-    if p.returncode not in (0, 2):
-        raise SystemExit(f"{argv}: exit {p.returncode}\n{p.stderr[-2000:]}")
+    if p.returncode != status:
+        raise SystemExit(f"{argv}: exit {p.returncode}, expected {status}\n{p.stderr[-2000:]}")
     return seconds
 
 
@@ -57,11 +58,11 @@ def main() -> None:
     start_s = time.perf_counter() - t
     print(f"warm server start: {start_s:.1f} s")
     rows = {}
-    for name, argv in COMMANDS.items():
+    for name, (status, argv) in COMMANDS.items():
         cold, warm = [], []
         for _ in range(args.repeats):
-            cold.append(_time(subprocess.run, argv))
-            warm.append(_time(warm_cli.run, argv))
+            cold.append(_time(subprocess.run, argv, status))
+            warm.append(_time(warm_cli.run, argv, status))
         c, w = statistics.median(cold), statistics.median(warm)
         rows[name] = {"cold_s": cold, "warm_s": warm, "cold_median_s": c, "warm_median_s": w,
                       "warm_over_cold": w / c}
