@@ -100,3 +100,48 @@ def test_clipping_against_the_update_start_policy_is_ppo_on_a_fresh_batch_and_tr
     stats = ln.update(stale, 2.5e-4)
     assert stats["train/proximal_weight_mean"] == pytest.approx(float(weight.mean()), rel=1e-6)
     assert stats["train/proximal_weight_max"] == pytest.approx(float(weight.max()), rel=1e-6)
+
+
+@pytest.mark.parametrize("recompute_gae", [False, True])
+def test_minibatches_are_those_of_a_replay_buffer_holding_the_batch(recompute_gae):
+    """The learner gathers its minibatches itself (index_select over the batch's columns) with TorchRL's
+    SamplerWithoutReplacement: the rows, their order and the random draws are those of a ReplayBuffer holding the
+    batch, emptied and refilled where the learner gathers the batch anew (each epoch with
+    `recompute_gae_each_epoch`, else once per update), so seeded runs are those of the buffer-based learner."""
+    import torch
+    from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+
+    from wbc.agent.learner import Sizes
+    from wbc.envs.batched import make_batched_env
+
+    probe = make_batched_env("wbc/Gap-v0", 1)
+    sim = probe.sims[0]
+    cfg = _ppo_fast("budget.epochs=3", "budget.minibatches=4", f"agent.recompute_gae_each_epoch={recompute_gae}")
+    sizes = Sizes.of(cfg)
+    torch.manual_seed(0)
+    ln = PPOLearner(cfg["agent"], sim, sizes, torch.device("cpu"))
+    batch = _collect(ln, sim)
+    probe.close()
+    flat = batch.reshape(-1)
+    seen = []
+    gather = ln._minibatch
+    ln._minibatch = lambda columns, sampler: seen.append(gather(columns, sampler)) or seen[-1]
+    torch.manual_seed(7)
+    ln.update(batch.clone(), 2.5e-4)
+    after = torch.rand(4)
+
+    torch.manual_seed(7)
+    buffer = ReplayBuffer(storage=LazyTensorStorage(sizes.frames_per_batch), sampler=SamplerWithoutReplacement(),
+                          batch_size=sizes.minibatch_size)
+    expected = []
+    for epoch in range(sizes.epochs):
+        if epoch == 0 or recompute_gae:
+            buffer.empty()
+            buffer.extend(flat.select("observation", "action"))
+        expected += [buffer.sample() for _ in range(sizes.minibatches)]
+    assert len(seen) == len(expected) == sizes.epochs * sizes.minibatches
+    for got, want in zip(seen, expected):
+        assert got.batch_size == want.batch_size
+        assert torch.equal(got["observation"], want["observation"]) and torch.equal(got["action"], want["action"])
+    assert torch.equal(torch.rand(4), after)  # the same random draws in between
+    assert len({tuple(mb["action"][:, 0].tolist()) for mb in seen}) == len(seen)  # the draws do differ

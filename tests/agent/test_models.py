@@ -73,12 +73,12 @@ def _loss_batch(ac, n: int = 64) -> TensorDict:
     return td
 
 
-def _clip_ppo(actor, critic):
+def _clip_ppo(actor, critic, clip_value: bool = False):
     """ClipPPOLoss with AGENT's settings over the given TensorDict modules, TorchRL's default functional mode."""
     from torchrl.objectives import ClipPPOLoss
 
     return ClipPPOLoss(actor, critic, clip_epsilon=0.2, entropy_coeff=0.00376, critic_coeff=0.5,
-                       loss_critic_type="l2", normalize_advantage=True)
+                       loss_critic_type="l2", normalize_advantage=True, clip_value=0.2 if clip_value else None)
 
 
 def _backward(ac, loss, td: TensorDict) -> TensorDict:
@@ -89,22 +89,30 @@ def _backward(ac, loss, td: TensorDict) -> TensorDict:
     return out
 
 
-@pytest.mark.parametrize("net", ["paper", "mlp"])
-def test_the_lean_loss_is_the_tensordict_actors_loss(net):
-    """`make_loss` (the plain-tensor `loss_policy`, `functional=False`) against ClipPPOLoss on the actor's TensorDict
-    modules in TorchRL's default functional mode: the same loss terms, the same gradients and the same parameters
-    in the same order (the optimiser's state in a checkpoint is per position)."""
+@pytest.mark.parametrize("net,clip_value", [("paper", False), ("mlp", False), ("mlp", True)])
+def test_the_lean_loss_is_the_tensordict_actors_loss(net, clip_value):
+    """`make_loss` (`LeanClipPPOLoss` on the plain-tensor `loss_policy`, `functional=False`) against ClipPPOLoss on
+    the actor's TensorDict modules in TorchRL's default functional mode: every term the lean loss returns equal bit
+    for bit, the same gradients and the same parameters in the same order (the optimiser's state in a checkpoint is
+    per position)."""
     torch.manual_seed(0)
     ac = make_actor_critic(torch.zeros(412), torch.ones(412), net=net)
     td = _loss_batch(ac)
-    lean, _ = make_loss(ac, AGENT)
-    plain = _clip_ppo(ac.actor, ac.value_head)
+    if clip_value:  # the values the batch was collected with, apart from the critic's so that some are clipped
+        td["state_value"] = ac.critic(td.clone())["state_value"].detach() + torch.randn(len(td), 1)
+    lean, _ = make_loss(ac, {**AGENT, "clip_value": clip_value})
+    plain = _clip_ppo(ac.actor, ac.value_head, clip_value)
     assert [id(p) for p in lean.parameters()] == [id(p) for p in plain.parameters()]
     outs, grads = [], []
     for loss in (lean, plain):
         outs.append(_backward(ac, loss, td))
         grads.append([p.grad.clone() for p in loss.parameters()])
-    for k in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction"):
+    keys = {"loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction",
+            "explained_variance"} | ({"value_clip_fraction"} if clip_value else set())
+    assert set(outs[0]) == keys
+    if clip_value:
+        assert 0 < outs[1]["value_clip_fraction"] < 1
+    for k in keys:
         torch.testing.assert_close(outs[0][k], outs[1][k], rtol=0, atol=0)
     for a, b in zip(*grads):
         torch.testing.assert_close(a, b, rtol=0, atol=0)

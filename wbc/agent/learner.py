@@ -16,7 +16,7 @@ from functools import partial
 
 import torch
 from tensordict import TensorDict
-from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+from torchrl.data import LazyTensorStorage, SamplerWithoutReplacement
 
 from wbc.agent.models import ActorCritic, actor_critic_for
 from wbc.agent.ppo import (PROXIMAL_WEIGHT, decoupled_minibatch, learning_rate, make_loss, make_optimizer,
@@ -71,13 +71,21 @@ class PPOLearner:
         # the actor as plain tensor calls (ActorCritic.collector_policy: same outputs and random draws), on the CPU
         self.policy = (self.ac.collector_policy if device.type == "cpu"
                        else copy.deepcopy(self.ac.collector_policy).cpu())
-        self.buffer = ReplayBuffer(storage=LazyTensorStorage(sizes.frames_per_batch, device=device),
-                                   sampler=SamplerWithoutReplacement(), batch_size=sizes.minibatch_size)
-        # what ClipPPOLoss reads from a minibatch: the buffer holds only these (a missing one fails the loss loudly);
+        # minibatches: TorchRL's SamplerWithoutReplacement draws the permutations (over a storage of the batch's
+        # row numbers, reset where a ReplayBuffer holding the batch was emptied, so the draws are that buffer's and
+        # seeded runs are unchanged), and the loss's keys are gathered from the batch with index_select: the
+        # buffer's TensorDict storage took 3.1 ms per 512-sample minibatch against 0.2 ms for the sampler alone,
+        # and advanced indexing of the observations 1.2 ms against 0.3 ms (both beside a training)
+        self.rows = LazyTensorStorage(sizes.frames_per_batch, device=device)
+        rows = torch.arange(sizes.frames_per_batch, device=device)
+        self.rows.set(rows, rows)
+        # what ClipPPOLoss reads from a minibatch: only these are gathered (a missing one fails the loss loudly);
         # carrying the whole batch ("next", episode statistics) made sampling 2.5x slower (1.2 vs 0.46 ms of 512)
         tk = self.loss_fn.tensor_keys
         self.loss_keys = [*self.ac.actor.in_keys, tk.action, tk.sample_log_prob, tk.advantage, tk.value_target,
                           tk.value]
+        if not all(isinstance(k, str) for k in self.loss_keys):
+            raise ValueError(f"PPOLearner: the minibatch gathers top-level keys only, got {self.loss_keys}")
         self.lr_scale = 1.0  # the KL-adaptive lr's factor on the schedule's lr (1 while `desired_kl` is off)
         # `agent.proximal_policy=update_start`: clip against the policy as each update begins (ppo.proximal_log_probs)
         self.decoupled = uses_proximal_policy(agent)
@@ -137,10 +145,10 @@ class PPOLearner:
                 data = batch.reshape(-1).select(*self.loss_keys)
                 if proximal is not None:
                     data[self.loss_fn.tensor_keys.sample_log_prob], data[PROXIMAL_WEIGHT] = proximal
-                self.buffer.empty()
-                self.buffer.extend(data)
+                columns = dict(data.items())
+                sampler = SamplerWithoutReplacement()
             for _ in range(self.sizes.minibatches):
-                mb = self.buffer.sample()
+                mb = self._minibatch(columns, sampler)
                 if proximal is not None:
                     mb = decoupled_minibatch(self.loss_fn, mb, self.agent["normalize_advantage"])
                 with self.precision():
@@ -170,6 +178,12 @@ class PPOLearner:
             stats["train/proximal_weight_mean"] = float(proximal[1].mean())
             stats["train/proximal_weight_max"] = float(proximal[1].max())
         return stats
+
+    def _minibatch(self, columns: dict[str, torch.Tensor], sampler: SamplerWithoutReplacement) -> TensorDict:
+        """The sampler's next rows of the batch's `columns` (flat tensors with the batch's rows first)."""
+        index, _ = sampler.sample(self.rows, self.sizes.minibatch_size)
+        return TensorDict._new_unsafe({k: v.index_select(0, index) for k, v in columns.items()},
+                                      batch_size=torch.Size([len(index)]), device=self.device)
 
     def state_dict(self) -> dict:
         return {"model": self.module.state_dict(), "optimizer": self.optimizer.state_dict(),

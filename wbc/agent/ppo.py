@@ -6,6 +6,7 @@ import logging
 from typing import Mapping
 
 import torch
+from tensordict.nn import CompositeDistribution
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
@@ -24,7 +25,7 @@ def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
     With `agent.proximal_policy=update_start` the learner standardises each minibatch's advantages itself before
     weighting them (`decoupled_minibatch`), so the loss is built without its own normalisation."""
     decoupled = uses_proximal_policy(agent)
-    loss = ClipPPOLoss(
+    loss = LeanClipPPOLoss(
         ac.loss_policy, ac.value_head,
         functional=False,
         clip_epsilon=agent["clip_epsilon"],
@@ -39,6 +40,57 @@ def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
     gae = GAE(gamma=agent["gamma"], lmbda=agent["gae_lambda"], value_network=ac.critic, average_gae=False,
               deactivate_vmap=True)
     return loss, gae
+
+
+class LeanClipPPOLoss(ClipPPOLoss):
+    """`ClipPPOLoss` whose forward returns only what the learner reads: the three loss terms and `entropy`,
+    `kl_approx`, `clip_fraction`, `explained_variance` (and `value_clip_fraction` with `clip_value`), as a dict.
+
+    The terms are computed by ClipPPOLoss's own pieces in its forward's order and arithmetic
+    (`_maybe_normalize_advantage`, `_log_weight`, the clipped surrogate, `_get_entropy`, `_weighted_loss_entropy`,
+    `loss_critic`, `_reduce_loss`), so values and gradients are bit for bit its forward's (tests/agent/test_models.py).
+    Left out is what nothing reads: the shallow copy of the input (the actor's "hidden" is written into `tensordict`
+    itself), the effective-sample-size and max / mean ratio diagnostics (two logsumexps, an exp, a max and a mean per
+    minibatch) and the output TensorDict with its `named_apply`: 13 % of the loss's forward on a 64 x 64 MLP's
+    512-sample minibatch (experiments/bench/learner_floor.py has the update against plain PyTorch). The options
+    `make_loss` never sets (`delay_actor`, composite distributions, a ratio cap) are refused at construction."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        if self.delay_actor or self.max_importance_ratio is not None:
+            raise ValueError("LeanClipPPOLoss: delay_actor and max_importance_ratio are not supported")
+
+    def forward(self, tensordict) -> dict[str, torch.Tensor]:
+        advantage = tensordict.get(self.tensor_keys.advantage, None)
+        if advantage is None:
+            raise KeyError(f"LeanClipPPOLoss: no {self.tensor_keys.advantage!r} in the minibatch (GAE writes it "
+                           "before the epochs)")
+        advantage = self._maybe_normalize_advantage(advantage, tensordict, update_norm=False)
+        log_weight, dist, kl_approx, log_is_weight = self._log_weight(tensordict, adv_shape=advantage.shape[:-1])
+        if isinstance(dist, CompositeDistribution) or advantage.shape != log_weight.shape:
+            raise ValueError("LeanClipPPOLoss: one distribution with one log-prob per sample is supported")
+        log_behav_weight = log_weight if log_is_weight is None else log_weight + log_is_weight
+        gain1 = log_behav_weight.exp() * advantage
+        log_weight_clip = log_weight.clamp(*self._clip_bounds)
+        clip_fraction = (log_weight_clip != log_weight).to(log_weight.dtype).mean()
+        if log_is_weight is not None:
+            log_weight_clip = log_weight_clip + log_is_weight
+        gain2 = log_weight_clip.exp() * advantage
+        gain = torch.stack([gain1, gain2], -1).min(dim=-1).values
+        out = {"loss_objective": -gain, "clip_fraction": clip_fraction, "kl_approx": kl_approx.detach().mean()}
+        if self.entropy_bonus:
+            entropy = self._get_entropy(dist, adv_shape=advantage.shape[:-1])
+            out["entropy"] = entropy.detach().mean()
+            out["loss_entropy"] = self._weighted_loss_entropy(entropy)
+        if self._has_critic:
+            loss_critic, value_clip_fraction, explained_variance = self.loss_critic(tensordict)
+            out["loss_critic"] = loss_critic
+            if value_clip_fraction is not None:
+                out["value_clip_fraction"] = value_clip_fraction
+            if explained_variance is not None:
+                out["explained_variance"] = explained_variance
+        return {k: self._reduce_loss(v, tensordict).squeeze(-1) if k.startswith("loss_") else v
+                for k, v in out.items()}
 
 
 PROXIMAL_WEIGHT = "proximal_weight"  # a minibatch key: pi_proximal / pi_behaviour of each sample
