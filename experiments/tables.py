@@ -248,8 +248,8 @@ def seed_aggregate(vals: list[float], reps: int = BOOTSTRAP_REPS, seed: int = 0)
     # both to the per-resample loop. One call per resample cost 2.5 ms in scipy's wrapper, 12 s per cell.
     drawn = scores[np.random.default_rng(seed).integers(0, n, (reps, n)), 0]
     boot = np.stack([drawn.mean(axis=1), trim_mean(drawn, 0.25, axis=1)], axis=1)
-    (mean, iqm), (lo, hi) = (metrics.aggregate_mean(scores), metrics.aggregate_iqm(scores)), \
-        np.percentile(boot, [2.5, 97.5], axis=0)
+    mean, iqm = metrics.aggregate_mean(scores), metrics.aggregate_iqm(scores)
+    lo, hi = np.percentile(boot, [2.5, 97.5], axis=0)  # columns: mean, IQM
     return {"mean": float(mean), "mean_ci95": [float(lo[0]), float(hi[0])], "iqm": float(iqm),
             "iqm_ci95": [float(lo[1]), float(hi[1])]}
 

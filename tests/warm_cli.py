@@ -248,8 +248,8 @@ class Process:
         fds, opened = [], []
 
         def fd_for(name, spec, mode):
-            if spec is None:  # inherit, as subprocess does
-                return {"stdin": 0, "stdout": 1, "stderr": 2}[name]
+            if spec is None:  # inherit, as subprocess does (stdin is never inherited: None means /dev/null)
+                return {"stdout": 1, "stderr": 2}[name]
             if spec == DEVNULL:
                 f = open(os.devnull, mode)
                 opened.append(f)
