@@ -17,7 +17,8 @@ def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
     """Clipped surrogate (clip 0.2, no value clipping by default), MSE value loss, entropy bonus; GAE(gamma, lambda).
 
     `ac` is a `wbc.agent.models.ActorCritic`: the loss uses its `loss_policy` (the actor's distribution as plain
-    tensor calls) and its value head (the trunk runs once per minibatch), GAE its full critic. `functional=False`:
+    tensor calls) and its value head (the trunk runs once per minibatch), GAE its full critic. The loss is a
+    `LeanClipPPOLoss` (ClipPPOLoss's terms without its unread diagnostics). `functional=False`:
     the loss runs the modules' own parameters instead of swapping a copy of them in on every call (less per-call
     overhead around a small network: experiments/bench/learner_update.py). The losses, gradients and the
     optimiser's parameter order are those of ClipPPOLoss over the TensorDict actor (tests/agent/test_models.py).
