@@ -1,0 +1,6 @@
+- +experiment=gap_widen
+- fork=experiments/results/table2_learn/clamp-s2
+- seed=2
+- progress=false
+- budget.learner_threads=1
+- evaluation.workers=1

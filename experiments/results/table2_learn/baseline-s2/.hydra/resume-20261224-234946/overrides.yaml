@@ -1,0 +1,4 @@
+- resume=experiments/results/table2_learn/baseline-s2
+- progress=false
+- budget.learner_threads=1
+- evaluation.workers=1
