@@ -53,8 +53,9 @@ class LeanClipPPOLoss(ClipPPOLoss):
     Left out is what nothing reads: the shallow copy of the input (the actor's "hidden" is written into `tensordict`
     itself), the effective-sample-size and max / mean ratio diagnostics (two logsumexps, an exp, a max and a mean per
     minibatch) and the output TensorDict with its `named_apply`: 13 % of the loss's forward on a 64 x 64 MLP's
-    512-sample minibatch (experiments/bench/learner_floor.py has the update against plain PyTorch). The options
-    `make_loss` never sets (`delay_actor`, composite distributions, a ratio cap) are refused at construction."""
+    512-sample minibatch, beside two trainings (experiments/bench/learner_floor.py has the update against plain
+    PyTorch). What `make_loss` never sets is refused: `delay_actor` and a ratio cap at construction (so the
+    surrogate's ratio is the behaviour ratio, as in ClipPPOLoss without them), a composite distribution at the call."""
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
@@ -67,15 +68,13 @@ class LeanClipPPOLoss(ClipPPOLoss):
             raise KeyError(f"LeanClipPPOLoss: no {self.tensor_keys.advantage!r} in the minibatch (GAE writes it "
                            "before the epochs)")
         advantage = self._maybe_normalize_advantage(advantage, tensordict, update_norm=False)
-        log_weight, dist, kl_approx, log_is_weight = self._log_weight(tensordict, adv_shape=advantage.shape[:-1])
+        # without delay_actor or a ratio cap, _log_weight's importance correction is None
+        log_weight, dist, kl_approx, _ = self._log_weight(tensordict, adv_shape=advantage.shape[:-1])
         if isinstance(dist, CompositeDistribution) or advantage.shape != log_weight.shape:
             raise ValueError("LeanClipPPOLoss: one distribution with one log-prob per sample is supported")
-        log_behav_weight = log_weight if log_is_weight is None else log_weight + log_is_weight
-        gain1 = log_behav_weight.exp() * advantage
+        gain1 = log_weight.exp() * advantage
         log_weight_clip = log_weight.clamp(*self._clip_bounds)
         clip_fraction = (log_weight_clip != log_weight).to(log_weight.dtype).mean()
-        if log_is_weight is not None:
-            log_weight_clip = log_weight_clip + log_is_weight
         gain2 = log_weight_clip.exp() * advantage
         gain = torch.stack([gain1, gain2], -1).min(dim=-1).values
         out = {"loss_objective": -gain, "clip_fraction": clip_fraction, "kl_approx": kl_approx.detach().mean()}
