@@ -13,9 +13,10 @@ wait status, so a process killed by a signal reads as `-signum`, as with `subpro
 and fall back to `subprocess` for anything else (`-c` code, scripts) and wherever `WBC_TEST_WARM=0`, which runs every
 command in a fresh interpreter (for checking that the two agree). `stdout=PIPE` / `capture_output` are collected in
 temporary files and read when the process has ended: a test that must read a line while the command runs uses
-`subprocess` itself. A command's stdin is /dev/null unless one is given. What a fork shares with its server and a fresh interpreter does not: the modules already
-imported (a module that reads an environment variable at import time sees the server's environment; what a module
-prints when imported, such as pybullet's build line, is printed once, by the server) and the string hash seed.
+`subprocess` itself. A command's stdin is /dev/null unless one is given. What a fork shares with its server and a
+fresh interpreter does not: the modules already imported (a module that reads an environment variable at import
+time sees the server's environment; what a module prints when imported, such as pybullet's build line, is printed
+once, by the server) and the string hash seed.
 
 The server imports, and loads two compiled kernels on toy inputs; it runs no torch computation, so no thread pool
 exists to be lost in the fork; then it freezes its objects out of the garbage collector's reach (`gc.freeze`), so

@@ -13,7 +13,7 @@ from torchrl.objectives.value import GAE
 log = logging.getLogger("wbc.ppo")
 
 
-def make_loss(ac, agent: Mapping) -> tuple[ClipPPOLoss, GAE]:
+def make_loss(ac, agent: Mapping) -> tuple["LeanClipPPOLoss", GAE]:
     """Clipped surrogate (clip 0.2, no value clipping by default), MSE value loss, entropy bonus; GAE(gamma, lambda).
 
     `ac` is a `wbc.agent.models.ActorCritic`: the loss uses its `loss_policy` (the actor's distribution as plain
