@@ -80,6 +80,7 @@ def test_prefetch_logs_the_curriculum_values_each_batch_was_collected_under(tmp_
     for x in checked:
         assert float(x["train/episode_tolerance"]) == pytest.approx(float(x["adr/tolerance"]))
     assert len({x["adr/tolerance"] for x in checked}) >= 2  # the ADR moved during the run
+    assert all(float(x["time/rollout_s"]) > 0.0 for x in r)  # the worker's own rollout time, beside the trainer's wait
 
 
 def test_sigkill_then_resume_continues_to_the_same_budget(tmp_path):

@@ -301,7 +301,8 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals, sim_cfg: WBCEnvCfg) -> 
                    "entropy_coef": entropy_coef,
                    "time/fps": batch.numel() / (collect_s + learn_s + other_s),
                    "time/collect_fps": batch.numel() / collect_s,
-                   "time/collect_s": collect_s, "time/learn_s": learn_s, "time/other_s": other_s, **losses,
+                   "time/collect_s": collect_s, "time/learn_s": learn_s, "time/other_s": other_s,
+                   **({"time/rollout_s": collector.rollout_s} if prefetch else {}), **losses,
                    **_empty_episode_stats(term_names), **episode_stats}
             runlog.write(row, _episode_rows(batch.cpu(), frames - batch.numel()))
             runlog.checkpoint({"version": CHECKPOINT_VERSION, **learner.state_dict(), **curricula.state_dict(),

@@ -45,6 +45,7 @@ def test_each_batch_is_collected_with_the_weights_before_the_last_update():
         for k, batch in enumerate(c):
             assert batch.numel() == SIMS * STEPS
             seen.append((set(batch["action"].unique().tolist()), c.batch_tag))
+            assert isinstance(c.rollout_s, float) and c.rollout_s > 0.0  # the worker's time for this batch
             if k == 3:
                 break
             version["v"] = k + 1  # "update k": new weights, new tag, both for the next job sent

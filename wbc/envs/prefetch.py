@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import pickle
 import signal
+import time
 import traceback
 from typing import Any, Callable
 
@@ -61,8 +62,10 @@ def _worker(conn, make_env: Callable, policy_bytes: bytes, frames_per_batch: int
                 collector.update_policy_weights_()
                 # a copy: the collector writes its next rollout into the same buffers, and a tensor sent through
                 # the pipe goes by shared memory, so the trainer would read them while this process overwrites them
+                t = time.perf_counter()
                 batch = next(batches).clone()
-                conn.send(("batch", (batch, {"one": env.sim_state(), "rng": torch.get_rng_state()})))
+                rollout_s = time.perf_counter() - t
+                conn.send(("batch", (batch, {"one": env.sim_state(), "rng": torch.get_rng_state()}, rollout_s)))
             elif cmd == "load_state":
                 obs = env.load_sim_state(payload["one"])
                 collector._carrier.set("observation", torch.from_numpy(obs))
@@ -108,6 +111,9 @@ class PrefetchCollector:
         self.in_flight: dict | None = None  # {"weights", "calls", "tag"} of the job being collected now
         self.sims_state: dict | None = None  # the sims' state at that job's start (the end of the last batch)
         self.batch_tag: Any = None  # the tag of the job whose batch was yielded last
+        # the worker's seconds for the rollout of the batch yielded last (the trainer's own wait for it is what it
+        # logs as time/collect_s: near zero when the update is the slower side)
+        self.rollout_s: float | None = None
         self._tag = tag
         self._receive("ready")
 
@@ -154,7 +160,7 @@ class PrefetchCollector:
         if self.in_flight is None:
             self._send_job()
         while True:
-            batch, self.sims_state = self._receive("batch")
+            batch, self.sims_state, self.rollout_s = self._receive("batch")
             self.batch_tag = self.in_flight["tag"]
             self._send_job()  # the next batch is collected while the caller learns from this one
             yield batch
