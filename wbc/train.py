@@ -299,10 +299,8 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals, sim_cfg: WBCEnvCfg) -> 
             # ---------------------------------------------------------- log, checkpoint
             row = {"iteration": iteration, "frames": frames, **used, **curricula.row_after(), "lr": lr,
                    "entropy_coef": entropy_coef,
-                   "time/fps": batch.numel() / (collect_s + learn_s + other_s),
-                   "time/collect_fps": batch.numel() / collect_s,
-                   "time/collect_s": collect_s, "time/learn_s": learn_s, "time/other_s": other_s,
-                   **({"time/rollout_s": collector.rollout_s} if prefetch else {}), **losses,
+                   **_timings(batch.numel(), collect_s, learn_s, other_s, collector.rollout_s if prefetch else None),
+                   **losses,
                    **_empty_episode_stats(term_names), **episode_stats}
             runlog.write(row, _episode_rows(batch.cpu(), frames - batch.numel()))
             runlog.checkpoint({"version": CHECKPOINT_VERSION, **learner.state_dict(), **curricula.state_dict(),
@@ -325,6 +323,14 @@ def _train(cfg: dict, run_dir: Path, stop: _StopSignals, sim_cfg: WBCEnvCfg) -> 
     training_curves(run_dir / "metrics.csv", run_dir / "plots")
     _evaluate_after_training(cfg, run_dir)
     return row
+
+
+def _timings(frames: int, collect_s: float, learn_s: float, other_s: float, rollout_s: float | None) -> dict:
+    """An iteration's `time/` columns of metrics.csv; `rollout_s`: the prefetch worker's own seconds for the batch's
+    rollout (prefetch runs only; their `time/collect_s` is the trainer's wait for it)."""
+    row = {"time/fps": frames / (collect_s + learn_s + other_s), "time/collect_fps": frames / collect_s,
+           "time/collect_s": collect_s, "time/learn_s": learn_s, "time/other_s": other_s}
+    return row if rollout_s is None else {**row, "time/rollout_s": rollout_s}
 
 
 def _sims_state(collector, one_process: bool) -> dict:
