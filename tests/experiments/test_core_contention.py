@@ -1,4 +1,6 @@
 import json
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -9,6 +11,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments" / "be
 import core_contention  # noqa: E402
 
 
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2 or shutil.which("taskset") is None,
+                    reason="the benchmark pins one copy per core with taskset: needs two cores and util-linux")
 def test_it_times_each_workload_alone_and_two_at_once_and_writes_the_ratio(tmp_path, monkeypatch):
     monkeypatch.setattr(core_contention, "WORKLOADS", {"tiny": "x = sum(range(1000))"})
     out = tmp_path / "cc.json"
