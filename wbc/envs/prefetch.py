@@ -60,9 +60,9 @@ def _worker(conn, make_env: Callable, policy_bytes: bytes, frames_per_batch: int
                     getattr(env, method)(*args)
                 policy.load_state_dict(weights)
                 collector.update_policy_weights_()
+                t = time.perf_counter()
                 # a copy: the collector writes its next rollout into the same buffers, and a tensor sent through
                 # the pipe goes by shared memory, so the trainer would read them while this process overwrites them
-                t = time.perf_counter()
                 batch = next(batches).clone()
                 rollout_s = time.perf_counter() - t
                 conn.send(("batch", (batch, {"one": env.sim_state(), "rng": torch.get_rng_state()}, rollout_s)))
