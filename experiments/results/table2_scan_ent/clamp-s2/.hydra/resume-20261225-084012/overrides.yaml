@@ -1,0 +1,3 @@
+- resume=experiments/results/table2_scan_ent/clamp-s2
+- progress=false
+- budget.learner_threads=1
