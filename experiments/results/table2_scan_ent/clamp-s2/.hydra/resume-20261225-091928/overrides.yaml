@@ -1,0 +1,5 @@
+- resume=experiments/results/table2_scan_ent/clamp-s2
+- progress=false
+- budget.learner_threads=1
+- checkpoint_every=122
+- checkpoint_keep=0
