@@ -1,0 +1,9 @@
+- env=gap
+- reward=clamp
+- seed=0
+- budget.frames=20000000
+- torch_threads=1
+- budget.learner_threads=1
+- progress=false
+- logger=csv
+- evaluation.envs=[]
