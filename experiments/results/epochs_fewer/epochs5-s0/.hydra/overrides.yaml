@@ -1,0 +1,7 @@
+- +experiment=ablation
+- ablate=none
+- agent.epochs=5
+- seed=0
+- progress=false
+- budget.learner_threads=1
+- torch_threads=1
